@@ -1,0 +1,652 @@
+/* stm32g4_regs.h: every STM32G431/G474 and Cortex-M4 register the port and the
+ * bootloader touch, in one place. No vendor header exists here; these numbers
+ * are checked by tests/stm32g4/check_regs.py (run in `make test`) against the
+ * register data of the `stm32g4` Rust crate (svd2rust output of ST's SVD) and,
+ * for the core registers, of the `cortex-m` crate; see the committed extract
+ * tests/stm32g4/stm32g4_svd_extract.txt and `make stm32g4-svd`.
+ *
+ * Naming (the checker parses these suffixes, so keep them exact):
+ *   X_BASE               base address of peripheral instance X (or of the
+ *                        instance named by X_SVD when X is a register block)
+ *   B_SVD "I1 I2"        register block B is the SVD block of instances I1, I2
+ *   B_R_OFFSET           offset of register R in block B
+ *   B_R_F_POS, _WIDTH    bit field F of register R
+ *   B_R_F<k>_POS/_WIDTH + B_R_F_STRIDE   field array F<k>, F<k+1>, ... whose
+ *                        member n sits at POS + (n - k) * STRIDE
+ *   IRQN_NAME            interrupt number NAME (SVD interrupt table)
+ *   core (SCB, NVIC, SYST, FPU): B_BASE + B_R_OFFSET is checked against the
+ *   cortex-m register blocks, fields against that crate's bit constants.
+ * Constants that are not in any SVD (unlock keys, message-RAM layout, pin
+ * alternate functions) carry none of these suffixes and cite RM0440/DS12288
+ * where they are defined (board pins live in board_*.h).
+ */
+#ifndef STM32G4_REGS_H
+#define STM32G4_REGS_H
+
+#include <stdint.h>
+
+#define AD_REG(base, ofs) (*(volatile uint32_t *)((uintptr_t)(base) + (uintptr_t)(ofs)))
+/* Field helpers; F is a B_R_F prefix with _POS and _WIDTH (widths < 32). */
+#define AD_MSK(F) ((((uint32_t)1u << F##_WIDTH) - 1u) << F##_POS)
+#define AD_VAL(F, v) ((((uint32_t)(v)) << F##_POS) & AD_MSK(F))
+#define AD_GET(F, r) ((((uint32_t)(r)) >> F##_POS) & (((uint32_t)1u << F##_WIDTH) - 1u))
+/* Field-array member n (see _STRIDE above); k is the first member's index. */
+#define AD_ARR_POS(F0, STRIDE, k, n) ((uint32_t)(F0##_POS + ((uint32_t)(n) - (uint32_t)(k)) * STRIDE))
+
+/* ---------------------------------------------------------------- RCC */
+#define RCC_BASE 0x40021000u
+#define RCC_CR_OFFSET 0x000u
+#define RCC_CR_HSION_POS 8u
+#define RCC_CR_HSION_WIDTH 1u
+#define RCC_CR_HSIRDY_POS 10u
+#define RCC_CR_HSIRDY_WIDTH 1u
+#define RCC_CR_HSEON_POS 16u
+#define RCC_CR_HSEON_WIDTH 1u
+#define RCC_CR_HSERDY_POS 17u
+#define RCC_CR_HSERDY_WIDTH 1u
+#define RCC_CR_HSEBYP_POS 18u
+#define RCC_CR_HSEBYP_WIDTH 1u
+#define RCC_CR_CSSON_POS 19u
+#define RCC_CR_CSSON_WIDTH 1u
+#define RCC_CR_PLLON_POS 24u
+#define RCC_CR_PLLON_WIDTH 1u
+#define RCC_CR_PLLRDY_POS 25u
+#define RCC_CR_PLLRDY_WIDTH 1u
+#define RCC_CFGR_OFFSET 0x008u
+#define RCC_CFGR_SW_POS 0u
+#define RCC_CFGR_SW_WIDTH 2u
+#define RCC_CFGR_SWS_POS 2u
+#define RCC_CFGR_SWS_WIDTH 2u
+#define RCC_CFGR_HPRE_POS 4u
+#define RCC_CFGR_HPRE_WIDTH 4u
+#define RCC_CFGR_PPRE1_POS 8u
+#define RCC_CFGR_PPRE1_WIDTH 3u
+#define RCC_CFGR_PPRE2_POS 11u
+#define RCC_CFGR_PPRE2_WIDTH 3u
+#define RCC_PLLCFGR_OFFSET 0x00cu
+#define RCC_PLLCFGR_PLLSRC_POS 0u
+#define RCC_PLLCFGR_PLLSRC_WIDTH 2u
+#define RCC_PLLCFGR_PLLM_POS 4u
+#define RCC_PLLCFGR_PLLM_WIDTH 4u
+#define RCC_PLLCFGR_PLLN_POS 8u
+#define RCC_PLLCFGR_PLLN_WIDTH 7u
+#define RCC_PLLCFGR_PLLQEN_POS 20u
+#define RCC_PLLCFGR_PLLQEN_WIDTH 1u
+#define RCC_PLLCFGR_PLLQ_POS 21u
+#define RCC_PLLCFGR_PLLQ_WIDTH 2u
+#define RCC_PLLCFGR_PLLREN_POS 24u
+#define RCC_PLLCFGR_PLLREN_WIDTH 1u
+#define RCC_PLLCFGR_PLLR_POS 25u
+#define RCC_PLLCFGR_PLLR_WIDTH 2u
+#define RCC_APB1RSTR1_OFFSET 0x038u
+#define RCC_APB1RSTR1_FDCANRST_POS 25u
+#define RCC_APB1RSTR1_FDCANRST_WIDTH 1u
+#define RCC_AHB1ENR_OFFSET 0x048u
+#define RCC_AHB1ENR_FLASHEN_POS 8u
+#define RCC_AHB1ENR_FLASHEN_WIDTH 1u
+#define RCC_AHB2ENR_OFFSET 0x04cu
+#define RCC_AHB2ENR_GPIOAEN_POS 0u
+#define RCC_AHB2ENR_GPIOAEN_WIDTH 1u
+#define RCC_AHB2ENR_GPIOBEN_POS 1u
+#define RCC_AHB2ENR_GPIOBEN_WIDTH 1u
+#define RCC_AHB2ENR_GPIOCEN_POS 2u
+#define RCC_AHB2ENR_GPIOCEN_WIDTH 1u
+#define RCC_AHB2ENR_DAC1EN_POS 16u
+#define RCC_AHB2ENR_DAC1EN_WIDTH 1u
+#define RCC_APB1ENR1_OFFSET 0x058u
+#define RCC_APB1ENR1_TIM2EN_POS 0u
+#define RCC_APB1ENR1_TIM2EN_WIDTH 1u
+#define RCC_APB1ENR1_TIM6EN_POS 4u
+#define RCC_APB1ENR1_TIM6EN_WIDTH 1u
+#define RCC_APB1ENR1_USART2EN_POS 17u
+#define RCC_APB1ENR1_USART2EN_WIDTH 1u
+#define RCC_APB1ENR1_FDCANEN_POS 25u
+#define RCC_APB1ENR1_FDCANEN_WIDTH 1u
+#define RCC_APB1ENR1_PWREN_POS 28u
+#define RCC_APB1ENR1_PWREN_WIDTH 1u
+#define RCC_APB2ENR_OFFSET 0x060u
+#define RCC_APB2ENR_SYSCFGEN_POS 0u
+#define RCC_APB2ENR_SYSCFGEN_WIDTH 1u
+#define RCC_CCIPR_OFFSET 0x088u
+#define RCC_CCIPR_USART2SEL_POS 2u
+#define RCC_CCIPR_USART2SEL_WIDTH 2u
+#define RCC_CCIPR_FDCANSEL_POS 24u
+#define RCC_CCIPR_FDCANSEL_WIDTH 2u
+#define RCC_CSR_OFFSET 0x094u
+#define RCC_CSR_LSION_POS 0u
+#define RCC_CSR_LSION_WIDTH 1u
+#define RCC_CSR_RMVF_POS 23u
+#define RCC_CSR_RMVF_WIDTH 1u
+#define RCC_CSR_PINRSTF_POS 26u
+#define RCC_CSR_PINRSTF_WIDTH 1u
+#define RCC_CSR_BORRSTF_POS 27u
+#define RCC_CSR_BORRSTF_WIDTH 1u
+#define RCC_CSR_SFTRSTF_POS 28u
+#define RCC_CSR_SFTRSTF_WIDTH 1u
+#define RCC_CSR_IWDGRSTF_POS 29u
+#define RCC_CSR_IWDGRSTF_WIDTH 1u
+/* Field values (RM0440 7.4): SW/SWS 3 = PLL; PLLSRC 3 = HSE; CCIPR FDCANSEL 2 = PCLK1,
+ * USART2SEL 0 = PCLK1; HPRE 8 = /2, 0 = /1. */
+#define RCC_SW_PLL 3u
+#define RCC_PLLSRC_HSE 3u
+#define RCC_FDCANSEL_PCLK1 2u
+#define RCC_HPRE_DIV1 0u
+#define RCC_HPRE_DIV2 8u
+
+#define RCC_CR AD_REG(RCC_BASE, RCC_CR_OFFSET)
+#define RCC_CFGR AD_REG(RCC_BASE, RCC_CFGR_OFFSET)
+#define RCC_PLLCFGR AD_REG(RCC_BASE, RCC_PLLCFGR_OFFSET)
+#define RCC_APB1RSTR1 AD_REG(RCC_BASE, RCC_APB1RSTR1_OFFSET)
+#define RCC_AHB1ENR AD_REG(RCC_BASE, RCC_AHB1ENR_OFFSET)
+#define RCC_AHB2ENR AD_REG(RCC_BASE, RCC_AHB2ENR_OFFSET)
+#define RCC_APB1ENR1 AD_REG(RCC_BASE, RCC_APB1ENR1_OFFSET)
+#define RCC_APB2ENR AD_REG(RCC_BASE, RCC_APB2ENR_OFFSET)
+#define RCC_CCIPR AD_REG(RCC_BASE, RCC_CCIPR_OFFSET)
+#define RCC_CSR AD_REG(RCC_BASE, RCC_CSR_OFFSET)
+
+/* ---------------------------------------------------------------- PWR */
+#define PWR_BASE 0x40007000u
+#define PWR_CR1_OFFSET 0x000u
+#define PWR_CR1_VOS_POS 9u
+#define PWR_CR1_VOS_WIDTH 2u
+#define PWR_SR2_OFFSET 0x014u
+#define PWR_SR2_VOSF_POS 10u
+#define PWR_SR2_VOSF_WIDTH 1u
+#define PWR_CR5_OFFSET 0x080u
+#define PWR_CR5_R1MODE_POS 8u
+#define PWR_CR5_R1MODE_WIDTH 1u
+#define PWR_CR1 AD_REG(PWR_BASE, PWR_CR1_OFFSET)
+#define PWR_SR2 AD_REG(PWR_BASE, PWR_SR2_OFFSET)
+#define PWR_CR5 AD_REG(PWR_BASE, PWR_CR5_OFFSET)
+
+/* ---------------------------------------------------------------- FLASH */
+#define FLASH_BASE 0x40022000u
+#define FLASH_ACR_OFFSET 0x000u
+#define FLASH_ACR_LATENCY_POS 0u
+#define FLASH_ACR_LATENCY_WIDTH 4u
+#define FLASH_ACR_PRFTEN_POS 8u
+#define FLASH_ACR_PRFTEN_WIDTH 1u
+#define FLASH_ACR_ICEN_POS 9u
+#define FLASH_ACR_ICEN_WIDTH 1u
+#define FLASH_ACR_DCEN_POS 10u
+#define FLASH_ACR_DCEN_WIDTH 1u
+#define FLASH_ACR_ICRST_POS 11u
+#define FLASH_ACR_ICRST_WIDTH 1u
+#define FLASH_ACR_DCRST_POS 12u
+#define FLASH_ACR_DCRST_WIDTH 1u
+#define FLASH_KEYR_OFFSET 0x008u
+#define FLASH_SR_OFFSET 0x010u
+#define FLASH_SR_EOP_POS 0u
+#define FLASH_SR_EOP_WIDTH 1u
+#define FLASH_SR_OPERR_POS 1u
+#define FLASH_SR_OPERR_WIDTH 1u
+#define FLASH_SR_PROGERR_POS 3u
+#define FLASH_SR_PROGERR_WIDTH 1u
+#define FLASH_SR_WRPERR_POS 4u
+#define FLASH_SR_WRPERR_WIDTH 1u
+#define FLASH_SR_PGAERR_POS 5u
+#define FLASH_SR_PGAERR_WIDTH 1u
+#define FLASH_SR_SIZERR_POS 6u
+#define FLASH_SR_SIZERR_WIDTH 1u
+#define FLASH_SR_PGSERR_POS 7u
+#define FLASH_SR_PGSERR_WIDTH 1u
+#define FLASH_SR_MISERR_POS 8u
+#define FLASH_SR_MISERR_WIDTH 1u
+#define FLASH_SR_FASTERR_POS 9u
+#define FLASH_SR_FASTERR_WIDTH 1u
+#define FLASH_SR_RDERR_POS 14u
+#define FLASH_SR_RDERR_WIDTH 1u
+#define FLASH_SR_OPTVERR_POS 15u
+#define FLASH_SR_OPTVERR_WIDTH 1u
+#define FLASH_SR_BSY_POS 16u
+#define FLASH_SR_BSY_WIDTH 1u
+#define FLASH_CR_OFFSET 0x014u
+#define FLASH_CR_PG_POS 0u
+#define FLASH_CR_PG_WIDTH 1u
+#define FLASH_CR_PER_POS 1u
+#define FLASH_CR_PER_WIDTH 1u
+#define FLASH_CR_PNB_POS 3u
+#define FLASH_CR_PNB_WIDTH 7u
+#define FLASH_CR_STRT_POS 16u
+#define FLASH_CR_STRT_WIDTH 1u
+#define FLASH_CR_LOCK_POS 31u
+#define FLASH_CR_LOCK_WIDTH 1u
+/* G474 only (dual bank): checked against the G474 data, absent on the G431. */
+#define FLASH_CR_BKER_POS 11u
+#define FLASH_CR_BKER_WIDTH 1u
+#define FLASH_OPTR_OFFSET 0x020u
+#define FLASH_OPTR_DBANK_POS 22u
+#define FLASH_OPTR_DBANK_WIDTH 1u
+/* Unlock sequence, RM0440 3.3.5. */
+#define FLASH_KEY1 0x45670123u
+#define FLASH_KEY2 0xCDEF89ABu
+#define FLASH_ACR AD_REG(FLASH_BASE, FLASH_ACR_OFFSET)
+#define FLASH_KEYR AD_REG(FLASH_BASE, FLASH_KEYR_OFFSET)
+#define FLASH_SR AD_REG(FLASH_BASE, FLASH_SR_OFFSET)
+#define FLASH_CR AD_REG(FLASH_BASE, FLASH_CR_OFFSET)
+#define FLASH_OPTR AD_REG(FLASH_BASE, FLASH_OPTR_OFFSET)
+
+/* ---------------------------------------------------------------- GPIO */
+#define GPIO_SVD "GPIOA GPIOB GPIOC"
+#define GPIOA_BASE 0x48000000u
+#define GPIOB_BASE 0x48000400u
+#define GPIOC_BASE 0x48000800u
+#define GPIO_MODER_OFFSET 0x000u
+#define GPIO_MODER_MODER0_POS 0u
+#define GPIO_MODER_MODER0_WIDTH 2u
+#define GPIO_MODER_MODER_STRIDE 2u
+#define GPIO_OTYPER_OFFSET 0x004u
+#define GPIO_OSPEEDR_OFFSET 0x008u
+#define GPIO_OSPEEDR_OSPEEDR0_POS 0u
+#define GPIO_OSPEEDR_OSPEEDR0_WIDTH 2u
+#define GPIO_OSPEEDR_OSPEEDR_STRIDE 2u
+#define GPIO_PUPDR_OFFSET 0x00cu
+#define GPIO_PUPDR_PUPDR0_POS 0u
+#define GPIO_PUPDR_PUPDR0_WIDTH 2u
+#define GPIO_PUPDR_PUPDR_STRIDE 2u
+#define GPIO_IDR_OFFSET 0x010u
+#define GPIO_ODR_OFFSET 0x014u
+#define GPIO_BSRR_OFFSET 0x018u
+#define GPIO_BSRR_BS0_POS 0u
+#define GPIO_BSRR_BS0_WIDTH 1u
+#define GPIO_BSRR_BS_STRIDE 1u
+#define GPIO_BSRR_BR0_POS 16u
+#define GPIO_BSRR_BR0_WIDTH 1u
+#define GPIO_BSRR_BR_STRIDE 1u
+#define GPIO_AFRL_OFFSET 0x020u
+#define GPIO_AFRL_AFRL0_POS 0u
+#define GPIO_AFRL_AFRL0_WIDTH 4u
+#define GPIO_AFRL_AFRL_STRIDE 4u
+#define GPIO_AFRH_OFFSET 0x024u
+#define GPIO_AFRH_AFRH8_POS 0u
+#define GPIO_AFRH_AFRH8_WIDTH 4u
+#define GPIO_AFRH_AFRH_STRIDE 4u
+/* MODER values (RM0440 9.4.1). */
+#define GPIO_MODE_INPUT 0u
+#define GPIO_MODE_OUTPUT 1u
+#define GPIO_MODE_AF 2u
+#define GPIO_MODE_ANALOG 3u
+
+/* ---------------------------------------------------------------- TIM2 (32-bit, encoder) */
+#define TIM2_BASE 0x40000000u
+#define TIM2_CR1_OFFSET 0x000u
+#define TIM2_CR1_CEN_POS 0u
+#define TIM2_CR1_CEN_WIDTH 1u
+#define TIM2_SMCR_OFFSET 0x008u
+#define TIM2_SMCR_SMS_POS 0u
+#define TIM2_SMCR_SMS_WIDTH 3u
+#define TIM2_SMCR_SMS_3_POS 16u
+#define TIM2_SMCR_SMS_3_WIDTH 1u
+#define TIM2_DIER_OFFSET 0x00cu
+#define TIM2_SR_OFFSET 0x010u
+#define TIM2_SR_CC3IF_POS 3u
+#define TIM2_SR_CC3IF_WIDTH 1u
+#define TIM2_SR_CC3OF_POS 11u
+#define TIM2_SR_CC3OF_WIDTH 1u
+#define TIM2_EGR_OFFSET 0x014u
+#define TIM2_EGR_UG_POS 0u
+#define TIM2_EGR_UG_WIDTH 1u
+#define TIM2_CCMR1_INPUT_OFFSET 0x018u
+#define TIM2_CCMR1_INPUT_CC1S_POS 0u
+#define TIM2_CCMR1_INPUT_CC1S_WIDTH 2u
+#define TIM2_CCMR1_INPUT_IC1F_POS 4u
+#define TIM2_CCMR1_INPUT_IC1F_WIDTH 4u
+#define TIM2_CCMR1_INPUT_CC2S_POS 8u
+#define TIM2_CCMR1_INPUT_CC2S_WIDTH 2u
+#define TIM2_CCMR1_INPUT_IC2F_POS 12u
+#define TIM2_CCMR1_INPUT_IC2F_WIDTH 4u
+#define TIM2_CCMR2_INPUT_OFFSET 0x01cu
+#define TIM2_CCMR2_INPUT_CC3S_POS 0u
+#define TIM2_CCMR2_INPUT_CC3S_WIDTH 2u
+#define TIM2_CCMR2_INPUT_IC3F_POS 4u
+#define TIM2_CCMR2_INPUT_IC3F_WIDTH 4u
+#define TIM2_CCER_OFFSET 0x020u
+#define TIM2_CCER_CC1P_POS 1u
+#define TIM2_CCER_CC1P_WIDTH 1u
+#define TIM2_CCER_CC2P_POS 5u
+#define TIM2_CCER_CC2P_WIDTH 1u
+#define TIM2_CCER_CC3E_POS 8u
+#define TIM2_CCER_CC3E_WIDTH 1u
+#define TIM2_CCER_CC3P_POS 9u
+#define TIM2_CCER_CC3P_WIDTH 1u
+#define TIM2_CNT_OFFSET 0x024u
+#define TIM2_PSC_OFFSET 0x028u
+#define TIM2_ARR_OFFSET 0x02cu
+#define TIM2_CCR3_OFFSET 0x03cu
+/* SMS = 3: encoder mode 3 (x4, both inputs); CCxS = 1: ICx on TIx (RM0440 28.4). */
+#define TIM_SMS_ENCODER_X4 3u
+#define TIM_CCS_INPUT_TI 1u
+#define TIM2_CR1 AD_REG(TIM2_BASE, TIM2_CR1_OFFSET)
+#define TIM2_SMCR AD_REG(TIM2_BASE, TIM2_SMCR_OFFSET)
+#define TIM2_SR AD_REG(TIM2_BASE, TIM2_SR_OFFSET)
+#define TIM2_EGR AD_REG(TIM2_BASE, TIM2_EGR_OFFSET)
+#define TIM2_CCMR1_INPUT AD_REG(TIM2_BASE, TIM2_CCMR1_INPUT_OFFSET)
+#define TIM2_CCMR2_INPUT AD_REG(TIM2_BASE, TIM2_CCMR2_INPUT_OFFSET)
+#define TIM2_CCER AD_REG(TIM2_BASE, TIM2_CCER_OFFSET)
+#define TIM2_CNT AD_REG(TIM2_BASE, TIM2_CNT_OFFSET)
+#define TIM2_PSC AD_REG(TIM2_BASE, TIM2_PSC_OFFSET)
+#define TIM2_ARR AD_REG(TIM2_BASE, TIM2_ARR_OFFSET)
+#define TIM2_CCR3 AD_REG(TIM2_BASE, TIM2_CCR3_OFFSET)
+
+/* ---------------------------------------------------------------- TIM6 (fast tick) */
+#define TIM6_BASE 0x40001000u
+#define TIM6_CR1_OFFSET 0x000u
+#define TIM6_CR1_CEN_POS 0u
+#define TIM6_CR1_CEN_WIDTH 1u
+#define TIM6_CR1_URS_POS 2u
+#define TIM6_CR1_URS_WIDTH 1u
+#define TIM6_CR1_ARPE_POS 7u
+#define TIM6_CR1_ARPE_WIDTH 1u
+#define TIM6_DIER_OFFSET 0x00cu
+#define TIM6_DIER_UIE_POS 0u
+#define TIM6_DIER_UIE_WIDTH 1u
+#define TIM6_SR_OFFSET 0x010u
+#define TIM6_SR_UIF_POS 0u
+#define TIM6_SR_UIF_WIDTH 1u
+#define TIM6_EGR_OFFSET 0x014u
+#define TIM6_EGR_UG_POS 0u
+#define TIM6_EGR_UG_WIDTH 1u
+#define TIM6_CNT_OFFSET 0x024u
+#define TIM6_PSC_OFFSET 0x028u
+#define TIM6_PSC_PSC_POS 0u
+#define TIM6_PSC_PSC_WIDTH 16u
+#define TIM6_ARR_OFFSET 0x02cu
+#define TIM6_ARR_ARR_POS 0u
+#define TIM6_ARR_ARR_WIDTH 20u
+#define TIM6_CR1 AD_REG(TIM6_BASE, TIM6_CR1_OFFSET)
+#define TIM6_DIER AD_REG(TIM6_BASE, TIM6_DIER_OFFSET)
+#define TIM6_SR AD_REG(TIM6_BASE, TIM6_SR_OFFSET)
+#define TIM6_EGR AD_REG(TIM6_BASE, TIM6_EGR_OFFSET)
+#define TIM6_CNT AD_REG(TIM6_BASE, TIM6_CNT_OFFSET)
+#define TIM6_PSC AD_REG(TIM6_BASE, TIM6_PSC_OFFSET)
+#define TIM6_ARR AD_REG(TIM6_BASE, TIM6_ARR_OFFSET)
+
+/* ---------------------------------------------------------------- DAC1 (current reference) */
+#define DAC1_BASE 0x50000800u
+#define DAC1_CR_OFFSET 0x000u
+#define DAC1_CR_EN1_POS 0u
+#define DAC1_CR_EN1_WIDTH 1u
+#define DAC1_DHR12R1_OFFSET 0x008u
+#define DAC1_DHR12R1_DACCDHR_POS 0u
+#define DAC1_DHR12R1_DACCDHR_WIDTH 12u
+#define DAC1_SR_OFFSET 0x034u
+#define DAC1_SR_DAC1RDY_POS 11u
+#define DAC1_SR_DAC1RDY_WIDTH 1u
+#define DAC1_MCR_OFFSET 0x03cu
+#define DAC1_MCR_MODE1_POS 0u
+#define DAC1_MCR_MODE1_WIDTH 3u
+#define DAC1_MCR_HFSEL_POS 14u
+#define DAC1_MCR_HFSEL_WIDTH 2u
+/* HFSEL 2: AHB clock above 160 MHz (RM0440 22.7.16); MODE1 0: buffered, pin output. */
+#define DAC_HFSEL_ABOVE_160MHZ 2u
+#define DAC1_CR AD_REG(DAC1_BASE, DAC1_CR_OFFSET)
+#define DAC1_DHR12R1 AD_REG(DAC1_BASE, DAC1_DHR12R1_OFFSET)
+#define DAC1_SR AD_REG(DAC1_BASE, DAC1_SR_OFFSET)
+#define DAC1_MCR AD_REG(DAC1_BASE, DAC1_MCR_OFFSET)
+
+/* ---------------------------------------------------------------- USART2 (console) */
+#define USART_SVD "USART2"
+#define USART2_BASE 0x40004400u
+#define USART_CR1_OFFSET 0x000u
+#define USART_CR1_UE_POS 0u
+#define USART_CR1_UE_WIDTH 1u
+#define USART_CR1_RE_POS 2u
+#define USART_CR1_RE_WIDTH 1u
+#define USART_CR1_TE_POS 3u
+#define USART_CR1_TE_WIDTH 1u
+#define USART_BRR_OFFSET 0x00cu
+#define USART_BRR_BRR_POS 0u
+#define USART_BRR_BRR_WIDTH 16u
+#define USART_ISR_OFFSET 0x01cu
+#define USART_ISR_FE_POS 1u
+#define USART_ISR_FE_WIDTH 1u
+#define USART_ISR_ORE_POS 3u
+#define USART_ISR_ORE_WIDTH 1u
+#define USART_ISR_RXNE_POS 5u
+#define USART_ISR_RXNE_WIDTH 1u
+#define USART_ISR_TXE_POS 7u
+#define USART_ISR_TXE_WIDTH 1u
+#define USART_ICR_OFFSET 0x020u
+#define USART_ICR_FECF_POS 1u
+#define USART_ICR_FECF_WIDTH 1u
+#define USART_ICR_ORECF_POS 3u
+#define USART_ICR_ORECF_WIDTH 1u
+#define USART_RDR_OFFSET 0x024u
+#define USART_TDR_OFFSET 0x028u
+
+/* ---------------------------------------------------------------- IWDG */
+#define IWDG_BASE 0x40003000u
+#define IWDG_KR_OFFSET 0x000u
+#define IWDG_KR_KEY_POS 0u
+#define IWDG_KR_KEY_WIDTH 16u
+#define IWDG_PR_OFFSET 0x004u
+#define IWDG_PR_PR_POS 0u
+#define IWDG_PR_PR_WIDTH 3u
+#define IWDG_RLR_OFFSET 0x008u
+#define IWDG_RLR_RL_POS 0u
+#define IWDG_RLR_RL_WIDTH 12u
+#define IWDG_SR_OFFSET 0x00cu
+#define IWDG_SR_PVU_POS 0u
+#define IWDG_SR_PVU_WIDTH 1u
+#define IWDG_SR_RVU_POS 1u
+#define IWDG_SR_RVU_WIDTH 1u
+/* Keys, RM0440 41.3.2. */
+#define IWDG_KEY_ENABLE 0xCCCCu
+#define IWDG_KEY_ACCESS 0x5555u
+#define IWDG_KEY_RELOAD 0xAAAAu
+#define IWDG_KR AD_REG(IWDG_BASE, IWDG_KR_OFFSET)
+#define IWDG_PR AD_REG(IWDG_BASE, IWDG_PR_OFFSET)
+#define IWDG_RLR AD_REG(IWDG_BASE, IWDG_RLR_OFFSET)
+#define IWDG_SR AD_REG(IWDG_BASE, IWDG_SR_OFFSET)
+
+/* ---------------------------------------------------------------- FDCAN1 */
+#define FDCAN_SVD "FDCAN1"
+#define FDCAN1_BASE 0x40006400u
+#define FDCAN_DBTP_OFFSET 0x00cu
+#define FDCAN_DBTP_DSJW_POS 0u
+#define FDCAN_DBTP_DSJW_WIDTH 4u
+#define FDCAN_DBTP_DTSEG2_POS 4u
+#define FDCAN_DBTP_DTSEG2_WIDTH 4u
+#define FDCAN_DBTP_DTSEG1_POS 8u
+#define FDCAN_DBTP_DTSEG1_WIDTH 5u
+#define FDCAN_DBTP_DBRP_POS 16u
+#define FDCAN_DBTP_DBRP_WIDTH 5u
+#define FDCAN_DBTP_TDC_POS 23u
+#define FDCAN_DBTP_TDC_WIDTH 1u
+#define FDCAN_CCCR_OFFSET 0x018u
+#define FDCAN_CCCR_INIT_POS 0u
+#define FDCAN_CCCR_INIT_WIDTH 1u
+#define FDCAN_CCCR_CCE_POS 1u
+#define FDCAN_CCCR_CCE_WIDTH 1u
+#define FDCAN_CCCR_DAR_POS 6u
+#define FDCAN_CCCR_DAR_WIDTH 1u
+#define FDCAN_CCCR_FDOE_POS 8u
+#define FDCAN_CCCR_FDOE_WIDTH 1u
+#define FDCAN_CCCR_BRSE_POS 9u
+#define FDCAN_CCCR_BRSE_WIDTH 1u
+#define FDCAN_CCCR_PXHD_POS 12u
+#define FDCAN_CCCR_PXHD_WIDTH 1u
+#define FDCAN_NBTP_OFFSET 0x01cu
+#define FDCAN_NBTP_NTSEG2_POS 0u
+#define FDCAN_NBTP_NTSEG2_WIDTH 7u
+#define FDCAN_NBTP_NTSEG1_POS 8u
+#define FDCAN_NBTP_NTSEG1_WIDTH 8u
+#define FDCAN_NBTP_NBRP_POS 16u
+#define FDCAN_NBTP_NBRP_WIDTH 9u
+#define FDCAN_NBTP_NSJW_POS 25u
+#define FDCAN_NBTP_NSJW_WIDTH 7u
+#define FDCAN_ECR_OFFSET 0x040u
+#define FDCAN_ECR_TEC_POS 0u
+#define FDCAN_ECR_TEC_WIDTH 8u
+#define FDCAN_ECR_REC_POS 8u
+#define FDCAN_ECR_REC_WIDTH 7u
+#define FDCAN_ECR_RP_POS 15u
+#define FDCAN_ECR_RP_WIDTH 1u
+#define FDCAN_ECR_CEL_POS 16u
+#define FDCAN_ECR_CEL_WIDTH 8u
+#define FDCAN_PSR_OFFSET 0x044u
+#define FDCAN_PSR_LEC_POS 0u
+#define FDCAN_PSR_LEC_WIDTH 3u
+#define FDCAN_PSR_EP_POS 5u
+#define FDCAN_PSR_EP_WIDTH 1u
+#define FDCAN_PSR_EW_POS 6u
+#define FDCAN_PSR_EW_WIDTH 1u
+#define FDCAN_PSR_BO_POS 7u
+#define FDCAN_PSR_BO_WIDTH 1u
+#define FDCAN_PSR_DLEC_POS 8u
+#define FDCAN_PSR_DLEC_WIDTH 3u
+#define FDCAN_TDCR_OFFSET 0x048u
+#define FDCAN_TDCR_TDCF_POS 0u
+#define FDCAN_TDCR_TDCF_WIDTH 7u
+#define FDCAN_TDCR_TDCO_POS 8u
+#define FDCAN_TDCR_TDCO_WIDTH 7u
+#define FDCAN_IR_OFFSET 0x050u
+#define FDCAN_IR_RF0N_POS 0u
+#define FDCAN_IR_RF0N_WIDTH 1u
+#define FDCAN_IR_RF0L_POS 2u
+#define FDCAN_IR_RF0L_WIDTH 1u
+#define FDCAN_IR_EP_POS 17u
+#define FDCAN_IR_EP_WIDTH 1u
+#define FDCAN_IR_BO_POS 19u
+#define FDCAN_IR_BO_WIDTH 1u
+#define FDCAN_IR_PEA_POS 21u
+#define FDCAN_IR_PEA_WIDTH 1u
+#define FDCAN_IR_PED_POS 22u
+#define FDCAN_IR_PED_WIDTH 1u
+#define FDCAN_IE_OFFSET 0x054u
+#define FDCAN_IE_RF0NE_POS 0u
+#define FDCAN_IE_RF0NE_WIDTH 1u
+#define FDCAN_IE_BOE_POS 19u
+#define FDCAN_IE_BOE_WIDTH 1u
+#define FDCAN_ILS_OFFSET 0x058u
+#define FDCAN_ILE_OFFSET 0x05cu
+#define FDCAN_ILE_EINT0_POS 0u
+#define FDCAN_ILE_EINT0_WIDTH 1u
+#define FDCAN_RXGFC_OFFSET 0x080u
+#define FDCAN_RXGFC_RRFE_POS 0u
+#define FDCAN_RXGFC_RRFE_WIDTH 1u
+#define FDCAN_RXGFC_RRFS_POS 1u
+#define FDCAN_RXGFC_RRFS_WIDTH 1u
+#define FDCAN_RXGFC_ANFE_POS 2u
+#define FDCAN_RXGFC_ANFE_WIDTH 2u
+#define FDCAN_RXGFC_ANFS_POS 4u
+#define FDCAN_RXGFC_ANFS_WIDTH 2u
+#define FDCAN_RXGFC_LSS_POS 16u
+#define FDCAN_RXGFC_LSS_WIDTH 5u
+#define FDCAN_RXGFC_LSE_POS 24u
+#define FDCAN_RXGFC_LSE_WIDTH 4u
+#define FDCAN_RXF0S_OFFSET 0x090u
+#define FDCAN_RXF0S_F0FL_POS 0u
+#define FDCAN_RXF0S_F0FL_WIDTH 4u
+#define FDCAN_RXF0S_F0GI_POS 8u
+#define FDCAN_RXF0S_F0GI_WIDTH 2u
+#define FDCAN_RXF0S_RF0L_POS 25u
+#define FDCAN_RXF0S_RF0L_WIDTH 1u
+#define FDCAN_RXF0A_OFFSET 0x094u
+#define FDCAN_RXF0A_F0AI_POS 0u
+#define FDCAN_RXF0A_F0AI_WIDTH 3u
+#define FDCAN_TXBC_OFFSET 0x0c0u
+#define FDCAN_TXBC_TFQM_POS 24u
+#define FDCAN_TXBC_TFQM_WIDTH 1u
+#define FDCAN_TXFQS_OFFSET 0x0c4u
+#define FDCAN_TXFQS_TFFL_POS 0u
+#define FDCAN_TXFQS_TFFL_WIDTH 3u
+#define FDCAN_TXFQS_TFQPI_POS 16u
+#define FDCAN_TXFQS_TFQPI_WIDTH 2u
+#define FDCAN_TXFQS_TFQF_POS 21u
+#define FDCAN_TXFQS_TFQF_WIDTH 1u
+#define FDCAN_TXBAR_OFFSET 0x0ccu
+#define FDCAN_CKDIV_OFFSET 0x100u
+#define FDCAN_CKDIV_PDIV_POS 0u
+#define FDCAN_CKDIV_PDIV_WIDTH 4u
+/* Message RAM (RM0440 44.3.3; not an SVD register block): 0x350 bytes per
+ * instance from SRAMCAN_BASE, fixed layout: 28 standard filters (1 word each),
+ * 8 extended filters (2 words), Rx FIFO 0 and 1 (3 elements x 18 words),
+ * Tx event FIFO (3 x 2 words), Tx buffers (3 x 18 words). */
+#define SRAMCAN_SVD "FDCAN" /* the SVD's FDCAN block sits at the message RAM */
+#define SRAMCAN_BASE 0x4000A400u
+#define FDCAN_RAM_FLSSA 0x0000u
+#define FDCAN_RAM_FLESA 0x0070u
+#define FDCAN_RAM_F0SA 0x00B0u
+#define FDCAN_RAM_F1SA 0x0188u
+#define FDCAN_RAM_EFSA 0x0260u
+#define FDCAN_RAM_TBSA 0x0278u
+#define FDCAN_RAM_SIZE 0x0350u
+#define FDCAN_RAM_ELEMENT_BYTES 72u
+#define FDCAN_RAM_STD_FILTERS 28u
+#define FDCAN1_CCCR AD_REG(FDCAN1_BASE, FDCAN_CCCR_OFFSET)
+#define FDCAN1_NBTP AD_REG(FDCAN1_BASE, FDCAN_NBTP_OFFSET)
+#define FDCAN1_DBTP AD_REG(FDCAN1_BASE, FDCAN_DBTP_OFFSET)
+#define FDCAN1_TDCR AD_REG(FDCAN1_BASE, FDCAN_TDCR_OFFSET)
+#define FDCAN1_ECR AD_REG(FDCAN1_BASE, FDCAN_ECR_OFFSET)
+#define FDCAN1_PSR AD_REG(FDCAN1_BASE, FDCAN_PSR_OFFSET)
+#define FDCAN1_IR AD_REG(FDCAN1_BASE, FDCAN_IR_OFFSET)
+#define FDCAN1_IE AD_REG(FDCAN1_BASE, FDCAN_IE_OFFSET)
+#define FDCAN1_ILS AD_REG(FDCAN1_BASE, FDCAN_ILS_OFFSET)
+#define FDCAN1_ILE AD_REG(FDCAN1_BASE, FDCAN_ILE_OFFSET)
+#define FDCAN1_RXGFC AD_REG(FDCAN1_BASE, FDCAN_RXGFC_OFFSET)
+#define FDCAN1_RXF0S AD_REG(FDCAN1_BASE, FDCAN_RXF0S_OFFSET)
+#define FDCAN1_RXF0A AD_REG(FDCAN1_BASE, FDCAN_RXF0A_OFFSET)
+#define FDCAN1_TXBC AD_REG(FDCAN1_BASE, FDCAN_TXBC_OFFSET)
+#define FDCAN1_TXFQS AD_REG(FDCAN1_BASE, FDCAN_TXFQS_OFFSET)
+#define FDCAN1_TXBAR AD_REG(FDCAN1_BASE, FDCAN_TXBAR_OFFSET)
+#define FDCAN1_CKDIV AD_REG(FDCAN1_BASE, FDCAN_CKDIV_OFFSET)
+
+/* ---------------------------------------------------------------- interrupts */
+#define IRQN_FDCAN1_IT0 21u
+#define IRQN_TIM2 28u
+#define IRQN_USART2 38u
+#define IRQN_TIM6_DACUNDER 54u
+/* Number of device interrupt vectors (SVD table ends at 101 on both chips). */
+#define STM32G4_IRQ_COUNT 102u
+
+/* ---------------------------------------------------------------- Cortex-M4 core */
+#define SCB_BASE 0xE000ED00u
+#define SCB_ICSR_OFFSET 0x004u
+#define SCB_VTOR_OFFSET 0x008u
+#define SCB_AIRCR_OFFSET 0x00cu
+#define SCB_AIRCR_SYSRESETREQ_POS 2u
+#define SCB_AIRCR_SYSRESETREQ_WIDTH 1u
+#define SCB_AIRCR_VECTKEY_POS 16u
+#define SCB_AIRCR_VECTKEY_WIDTH 16u
+#define SCB_AIRCR_VECTKEY_VALUE 0x05FAu
+#define SCB_SHPR_OFFSET 0x018u
+#define SCB_CFSR_OFFSET 0x028u
+#define SCB_HFSR_OFFSET 0x02cu
+#define SCB_CPACR_OFFSET 0x088u
+#define SCB_CPACR_FPU_POS 20u
+#define SCB_CPACR_FPU_WIDTH 4u
+#define SCB_VTOR AD_REG(SCB_BASE, SCB_VTOR_OFFSET)
+#define SCB_AIRCR AD_REG(SCB_BASE, SCB_AIRCR_OFFSET)
+#define SCB_CPACR AD_REG(SCB_BASE, SCB_CPACR_OFFSET)
+
+#define NVIC_BASE 0xE000E100u
+#define NVIC_ISER_OFFSET 0x000u
+#define NVIC_ICER_OFFSET 0x080u
+#define NVIC_ICPR_OFFSET 0x180u
+#define NVIC_IPR_OFFSET 0x300u
+
+#define SYST_BASE 0xE000E010u
+#define SYST_CSR_OFFSET 0x000u
+#define SYST_CSR_ENABLE_POS 0u
+#define SYST_CSR_ENABLE_WIDTH 1u
+#define SYST_CSR_TICKINT_POS 1u
+#define SYST_CSR_TICKINT_WIDTH 1u
+#define SYST_CSR_CLKSOURCE_POS 2u
+#define SYST_CSR_CLKSOURCE_WIDTH 1u
+#define SYST_CSR_COUNTFLAG_POS 16u
+#define SYST_CSR_COUNTFLAG_WIDTH 1u
+#define SYST_RVR_OFFSET 0x004u
+#define SYST_CVR_OFFSET 0x008u
+#define SYST_CSR AD_REG(SYST_BASE, SYST_CSR_OFFSET)
+#define SYST_RVR AD_REG(SYST_BASE, SYST_RVR_OFFSET)
+#define SYST_CVR AD_REG(SYST_BASE, SYST_CVR_OFFSET)
+
+/* NVIC helpers (IRQ n: bit n%32 of word n/32; priority byte n, 4 bits used). */
+#define NVIC_ENABLE(n) (AD_REG(NVIC_BASE, NVIC_ISER_OFFSET + 4u * ((n) >> 5)) = 1u << ((n) & 31u))
+#define NVIC_DISABLE(n) (AD_REG(NVIC_BASE, NVIC_ICER_OFFSET + 4u * ((n) >> 5)) = 1u << ((n) & 31u))
+#define NVIC_CLEAR_PENDING(n) (AD_REG(NVIC_BASE, NVIC_ICPR_OFFSET + 4u * ((n) >> 5)) = 1u << ((n) & 31u))
+#define NVIC_SET_PRIORITY(n, prio4) \
+    (*(volatile uint8_t *)((uintptr_t)NVIC_BASE + NVIC_IPR_OFFSET + (uintptr_t)(n)) = (uint8_t)((prio4) << 4))
+
+#endif

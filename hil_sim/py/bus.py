@@ -1,0 +1,200 @@
+"""Emulated CAN bus: arbitration by identifier and transmission time per frame.
+
+Model (one bus segment, all nodes see every frame):
+
+* Every node (the host adapter, each drive) owns a FIFO transmit queue of
+  ``tx_queue_frames`` frames; a frame submitted to a full queue is dropped and
+  counted (``dropped_tx_full``), as a controller whose buffers are full refuses
+  a frame.
+* When the bus is idle, the frames at the heads of the queues whose submission
+  time has come contend; the lowest identifier wins (ISO 11898-1 bitwise
+  arbitration; ties cannot happen on a correct bus and are broken by node
+  order). The winner occupies the bus for its bit count (canbits) times the bit
+  time; the next arbitration starts when it ends (the intermission is counted
+  in the frame).
+* A frame is delivered to every other node at the end of its transmission;
+  delivery time minus submission time is its latency (queueing plus
+  arbitration losses plus its own bit time), so an overloaded bus shows up as
+  late frames.
+* Time is integer nanoseconds; the model advances in windows
+  (``advance(t_end_ns)``), a frame may start in one window and end in a later
+  one.
+
+Fault hooks (``FrameFaults``) act on delivery: a lost frame is sent on the wire
+(its bus time is spent) and received by nobody; a delayed frame is handed over
+later; a duplicated frame is handed over twice.
+"""
+
+from __future__ import annotations
+
+import collections
+import enum
+from dataclasses import dataclass, field
+from typing import Callable
+
+import can
+
+from acceldrive.sim.canbits import Stuffing, bit_time_ns, frame_bits
+
+
+class BusMode(enum.Enum):
+    """Frame format on the bus."""
+
+    CLASSIC = "classic"
+    FD = "fd"
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    mode: BusMode = BusMode.FD
+    nominal_bps: int = 1_000_000
+    data_bps: int = 5_000_000  # FD data phase; ignored on classic
+    stuffing: Stuffing = Stuffing.ACTUAL
+    tx_queue_frames: int = 32  # per node
+
+    def __post_init__(self) -> None:
+        bit_time_ns(self.nominal_bps)
+        if self.mode is BusMode.FD:
+            bit_time_ns(self.data_bps)
+        if self.tx_queue_frames < 1:
+            raise ValueError("tx_queue_frames must be >= 1")
+
+
+@dataclass
+class Delivery:
+    """A frame handed to the receivers."""
+
+    t_ns: int  # end of transmission (plus any injected delay)
+    submit_ns: int
+    start_ns: int
+    src: int  # node index that sent it
+    msg: can.Message
+
+
+@dataclass
+class BusStats:
+    frames: int = 0
+    busy_ns: int = 0
+    bits: int = 0
+    stuff_bits: int = 0
+    dropped_tx_full: int = 0
+    lost: int = 0
+    duplicated: int = 0
+    delayed: int = 0
+    max_queue_frames: int = 0
+    per_id_frames: collections.Counter = field(default_factory=collections.Counter)
+
+
+# A fault filter: (delivery) -> list of deliveries to hand over instead (empty = lost).
+FrameFilter = Callable[[Delivery], list[Delivery]]
+
+
+class CanBusModel:
+    """Arbitration and timing of one emulated bus."""
+
+    def __init__(self, config: BusConfig, n_nodes: int) -> None:
+        self.config = config
+        self._nominal_ns = bit_time_ns(config.nominal_bps)
+        self._data_ns = bit_time_ns(config.data_bps) if config.mode is BusMode.FD else self._nominal_ns
+        self._queues: list[collections.deque[tuple[int, can.Message]]] = [collections.deque() for _ in range(n_nodes)]
+        self._busy_until_ns = 0
+        self._in_flight: list[Delivery] = []  # sorted by t_ns
+        self._delayed: list[Delivery] = []
+        self.stats = BusStats()
+        self.frame_filter: FrameFilter | None = None
+        self._fd = config.mode is BusMode.FD
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self._queues)
+
+    def add_node(self) -> int:
+        self._queues.append(collections.deque())
+        return len(self._queues) - 1
+
+    def duration_ns(self, msg: can.Message) -> int:
+        """Bus time of ``msg`` as this bus sends it (FD bus: FD format with BRS when msg.is_fd)."""
+        fd = self._fd and bool(msg.is_fd)
+        brs = fd and bool(msg.bitrate_switch)
+        bits = frame_bits(msg.arbitration_id, bytes(msg.data), fd=fd, brs=brs, stuffing=self.config.stuffing)
+        return bits.nominal_bits * self._nominal_ns + bits.data_bits * self._data_ns
+
+    def submit(self, node: int, msg: can.Message, t_ns: int) -> bool:
+        """Queue ``msg`` from ``node`` at time ``t_ns``; False when the node's queue is full."""
+        if msg.is_fd and not self._fd:
+            raise ValueError(f"FD frame 0x{msg.arbitration_id:03X} submitted on a classic bus")
+        q = self._queues[node]
+        if len(q) >= self.config.tx_queue_frames:
+            self.stats.dropped_tx_full += 1
+            return False
+        q.append((t_ns, msg))
+        if len(q) > self.stats.max_queue_frames:
+            self.stats.max_queue_frames = len(q)
+        return True
+
+    def pending(self) -> int:
+        return sum(len(q) for q in self._queues) + len(self._in_flight) + len(self._delayed)
+
+    def advance(self, t_end_ns: int) -> list[Delivery]:
+        """Run the bus up to ``t_end_ns``; return the frames delivered by then, in time order."""
+        queues = self._queues
+        while True:
+            start = self._busy_until_ns
+            earliest = None
+            for q in queues:
+                if q:
+                    ts = q[0][0]
+                    if earliest is None or ts < earliest:
+                        earliest = ts
+            if earliest is None:
+                break
+            if earliest > start:
+                start = earliest
+            if start >= t_end_ns:
+                break
+            winner = -1
+            best_id = 0x800
+            for i, q in enumerate(queues):
+                if q and q[0][0] <= start and q[0][1].arbitration_id < best_id:
+                    best_id = q[0][1].arbitration_id
+                    winner = i
+            submit_ns, msg = queues[winner].popleft()
+            dur = self.duration_ns(msg)
+            end = start + dur
+            self._busy_until_ns = end
+            st = self.stats
+            st.frames += 1
+            st.busy_ns += dur
+            st.per_id_frames[best_id] += 1
+            self._in_flight.append(Delivery(end, submit_ns, start, winner, msg))
+        out: list[Delivery] = []
+        keep: list[Delivery] = []
+        for d in self._in_flight:
+            (out if d.t_ns <= t_end_ns else keep).append(d)
+        self._in_flight = keep
+        if self.frame_filter is not None and out:
+            filtered: list[Delivery] = []
+            for d in out:
+                result = self.frame_filter(d)
+                if not result:
+                    self.stats.lost += 1
+                if len(result) > 1:
+                    self.stats.duplicated += len(result) - 1
+                for r in result:
+                    if r.t_ns > t_end_ns:
+                        self.stats.delayed += 1
+                        self._delayed.append(r)
+                    else:
+                        filtered.append(r)
+            out = filtered
+        if self._delayed:
+            due = [d for d in self._delayed if d.t_ns <= t_end_ns]
+            if due:
+                self._delayed = [d for d in self._delayed if d.t_ns > t_end_ns]
+                out.extend(due)
+                out.sort(key=lambda d: d.t_ns)
+        return out
+
+    def load(self, elapsed_ns: int) -> float:
+        """Fraction of ``elapsed_ns`` the bus was busy."""
+        return self.stats.busy_ns / elapsed_ns if elapsed_ns > 0 else 0.0

@@ -1,0 +1,503 @@
+"""Rig description: a URDF (the mechanism) plus a TOML file (everything else).
+
+A rig TOML names its URDF, the physics settings, the bus, the host cycle and,
+per driven joint (found by its URDF joint name), the motor, encoder and drive
+parameters. ``[defaults.motor]``, ``[defaults.encoder]`` and ``[defaults.drive]``
+fill every joint's tables; a joint's own tables override them. Drive
+parameters use the names of protocol/params.toml and are checked against its
+limits. Optional lists: ``[[force_sensor]]`` (contact force at sole corners,
+heel/toe), ``[[terrain]]`` (plane, slope, box), ``[[external_force]]`` (scripted
+forces, e.g. an operator's hand) and ``[[impulse]]`` (short pushes).
+
+Every error names the file and the field: ``RigError: flywheel.toml: joint[0].motor.kt_Nm_A:
+expected a number > 0, got -1``. The URDF is parsed here first (XML position of
+a syntax error, links and joints cross-checked) because pybullet only says
+"Cannot load URDF file".
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from acceldrive.protocol import PARAMS, REF_FORMS
+from acceldrive.sim.bus import BusConfig, BusMode
+from acceldrive.sim.canbits import Stuffing
+from acceldrive.sim.encoder import EncoderParams
+from acceldrive.sim.motor import MotorParams
+
+RIGS_DIR = Path(__file__).resolve().parent.parent / "rigs"
+REF_SLOTS = {"AccRefC8": 3, "AccRefFd16": 7, "AccRefFd32": 15, "AccRefFd64": 31}
+
+
+class RigError(ValueError):
+    """A rig file is wrong; the message names the file and the field."""
+
+
+_REQUIRED = object()
+
+
+def _num(where: str, value: Any, *, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
+         integer: bool = False) -> float | int:
+    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type or (not integer and not math.isfinite(value)):
+        kind = "an integer" if integer else "a finite number"
+        raise RigError(f"{where}: expected {kind}, got {value!r}")
+    if lo is not None and (value <= lo if lo_open else value < lo):
+        raise RigError(f"{where}: expected a number {'>' if lo_open else '>='} {lo}, got {value!r}")
+    if hi is not None and value > hi:
+        raise RigError(f"{where}: expected a number <= {hi}, got {value!r}")
+    return value
+
+
+def _vec(where: str, value: Any, n: int) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != n:
+        raise RigError(f"{where}: expected a list of {n} numbers, got {value!r}")
+    return tuple(float(_num(f"{where}[{i}]", v)) for i, v in enumerate(value))
+
+
+class _Table:
+    """A TOML table being read: remembers the path and refuses unknown keys."""
+
+    def __init__(self, file: str, path: str, data: Any) -> None:
+        if not isinstance(data, dict):
+            raise RigError(f"{file}: {path}: expected a table, got {data!r}")
+        self.file, self.path, self.data = file, path, data
+        self.used: set[str] = set()
+
+    def where(self, key: str) -> str:
+        return f"{self.file}: {self.path + '.' if self.path else ''}{key}"
+
+    def get(self, key: str, default: Any = _REQUIRED) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is _REQUIRED:
+                raise RigError(f"{self.where(key)}: missing (required)")
+            return default
+        return self.data[key]
+
+    def num(self, key: str, default: Any = _REQUIRED, **kw: Any) -> Any:
+        v = self.get(key, default)
+        return v if v is default and key not in self.data else _num(self.where(key), v, **kw)
+
+    def str(self, key: str, default: Any = _REQUIRED, choices: tuple[str, ...] | None = None) -> Any:
+        v = self.get(key, default)
+        if key not in self.data:
+            return v
+        if not isinstance(v, str) or (choices and v not in choices):
+            want = f"one of {list(choices)}" if choices else "a string"
+            raise RigError(f"{self.where(key)}: expected {want}, got {v!r}")
+        return v
+
+    def vec(self, key: str, n: int, default: Any = _REQUIRED) -> Any:
+        v = self.get(key, default)
+        return v if key not in self.data else _vec(self.where(key), v, n)
+
+    def sub(self, key: str, optional: bool = True) -> "_Table":
+        v = self.get(key, {} if optional else _REQUIRED)
+        return _Table(self.file, f"{self.path + '.' if self.path else ''}{key}", v)
+
+    def items(self, key: str) -> list["_Table"]:
+        v = self.get(key, [])
+        if not isinstance(v, list):
+            raise RigError(f"{self.where(key)}: expected an array of tables ([[{key}]]), got {v!r}")
+        return [_Table(self.file, f"{key}[{i}]", t) for i, t in enumerate(v)]
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise RigError(f"{self.where(unknown[0])}: unknown field (known here: {sorted(self.used)})")
+
+
+def _dataclass_from(table: _Table, cls: type, base: Any) -> Any:
+    """Override ``base`` (a dataclass instance) with the table's keys, type-checked."""
+    known = {f.name: f for f in fields(cls)}
+    values = {}
+    for key in table.data:
+        if key not in known:
+            raise RigError(f"{table.where(key)}: unknown field (known: {sorted(known)})")
+        default = getattr(base, key)
+        integer = isinstance(default, int) and not isinstance(default, bool)
+        lo = 0.0
+        values[key] = _num(table.where(key), table.get(key), lo=lo, integer=integer)
+    return replace(base, **values)
+
+
+# ---- the parts of a rig ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class PhysicsConfig:
+    dt_s: float = 1e-4
+    gravity_m_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    solver_iterations: int = 50
+    max_joint_velocity_rad_s: float = 1000.0  # pybullet caps at 100 rad/s unless raised
+    contact_erp: float = 0.2
+    friction: float = 0.9  # lateral friction of feet/terrain
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    name: str  # URDF joint name
+    node: int
+    ref_group: int
+    ref_slot: int
+    motor: MotorParams
+    encoder: EncoderParams
+    drive: dict[str, float]  # params.toml name -> value (complete for the rig's needs)
+    initial_pos_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class ForceSensorConfig:
+    name: str
+    link: str
+    points_m: tuple[tuple[float, float, float], ...]  # sensor positions in the link frame
+    labels: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class TerrainConfig:
+    kind: str  # plane | slope | box
+    size_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    angle_deg: float = 0.0
+    start_m: float = 0.0
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class ExternalForceConfig:
+    link: str
+    point_m: tuple[float, float, float]  # in the link frame
+    direction: tuple[float, float, float]  # world frame, normalised here
+    kind: str  # constant | sine | ramp_hold | pulse
+    amplitude_N: float
+    start_s: float = 0.0
+    duration_s: float = math.inf
+    freq_hz: float = 0.0
+    offset_N: float = 0.0
+
+
+@dataclass(frozen=True)
+class ImpulseConfig:
+    link: str
+    time_s: float
+    impulse_N_s: tuple[float, float, float]  # world frame
+    duration_s: float = 0.01
+
+
+@dataclass(frozen=True)
+class Rig:
+    name: str
+    toml_path: Path
+    urdf_path: Path
+    fixed_base: bool
+    base_position_m: tuple[float, float, float]
+    base_rpy_rad: tuple[float, float, float]
+    physics: PhysicsConfig
+    host_period_s: float
+    bus: BusConfig
+    joints: tuple[JointConfig, ...]
+    force_sensors: tuple[ForceSensorConfig, ...] = ()
+    terrain: tuple[TerrainConfig, ...] = ()
+    external_forces: tuple[ExternalForceConfig, ...] = ()
+    impulses: tuple[ImpulseConfig, ...] = ()
+    seed: int = 0
+    doc: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)  # [experiment] table, free-form
+
+    @property
+    def steps_per_host_cycle(self) -> int:
+        return int(round(self.host_period_s / self.physics.dt_s))
+
+    @property
+    def ref_groups(self) -> dict[int, list[JointConfig]]:
+        groups: dict[int, list[JointConfig]] = {}
+        for j in self.joints:
+            groups.setdefault(j.ref_group, []).append(j)
+        for g in groups.values():
+            g.sort(key=lambda j: j.ref_slot)
+        return groups
+
+    def ref_form(self, group: int) -> str:
+        return REF_FORMS[int(self.ref_groups[group][0].drive["ref_form"])]
+
+    def joint_index(self, name: str) -> int:
+        for i, j in enumerate(self.joints):
+            if j.name == name:
+                return i
+        raise KeyError(f"rig {self.name} has no driven joint {name!r} (has {[j.name for j in self.joints]})")
+
+
+# ---- URDF pre-check -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class UrdfInfo:
+    links: tuple[str, ...]
+    joints: dict[str, str]  # name -> type
+    child_of: dict[str, str]  # joint -> child link
+
+
+def check_urdf(path: Path) -> UrdfInfo:
+    """Parse a URDF; RigError naming the file, line and element on any fault pybullet would hide."""
+    if not path.is_file():
+        raise RigError(f"{path}: URDF file not found")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise RigError(f"{path}:{line}:{col}: malformed XML ({exc.msg if hasattr(exc, 'msg') else exc})") from None
+    if root.tag != "robot":
+        raise RigError(f"{path}: root element is <{root.tag}>, expected <robot>")
+    links = []
+    for i, link in enumerate(root.findall("link")):
+        name = link.get("name")
+        if not name:
+            raise RigError(f"{path}: link #{i} has no name attribute")
+        links.append(name)
+        inertial = link.find("inertial")
+        if inertial is not None:
+            mass = inertial.find("mass")
+            try:
+                m = float(mass.get("value")) if mass is not None else None
+            except (TypeError, ValueError):
+                m = None
+            if m is None or not m >= 0:
+                raise RigError(f"{path}: link {name!r}: inertial/mass/@value missing or not a number >= 0")
+            inertia = inertial.find("inertia")
+            if inertia is None:
+                raise RigError(f"{path}: link {name!r}: inertial has no <inertia>")
+            for k in ("ixx", "iyy", "izz"):
+                try:
+                    v = float(inertia.get(k, "x"))
+                except ValueError:
+                    raise RigError(f"{path}: link {name!r}: inertia/@{k} missing or not a number") from None
+                if v < 0:
+                    raise RigError(f"{path}: link {name!r}: inertia/@{k} = {v} is negative")
+    if len(set(links)) != len(links):
+        raise RigError(f"{path}: duplicate link names")
+    joints: dict[str, str] = {}
+    child_of: dict[str, str] = {}
+    for i, joint in enumerate(root.findall("joint")):
+        name = joint.get("name")
+        jtype = joint.get("type")
+        if not name or not jtype:
+            raise RigError(f"{path}: joint #{i} lacks its name or type attribute")
+        for part in ("parent", "child"):
+            el = joint.find(part)
+            link = el.get("link") if el is not None else None
+            if link not in links:
+                raise RigError(f"{path}: joint {name!r}: <{part} link={link!r}> is not a link of this URDF")
+        joints[name] = jtype
+        child_of[name] = joint.find("child").get("link")
+    return UrdfInfo(tuple(links), joints, child_of)
+
+
+# ---- loading ----------------------------------------------------------------------------------
+def resolve_rig_path(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.is_file():
+        return p
+    candidate = RIGS_DIR / f"{name_or_path}.toml"
+    if candidate.is_file():
+        return candidate
+    known = sorted(q.stem for q in RIGS_DIR.glob("*.toml"))
+    raise RigError(f"{name_or_path}: no such rig file or rig name (rigs: {known})")
+
+
+def load_rig(name_or_path: str | Path, overrides: dict[str, dict[str, float]] | None = None) -> Rig:
+    """Read and check a rig. ``overrides`` = {"drive": {...}, ...} applied to every joint's tables."""
+    path = resolve_rig_path(name_or_path)
+    file = path.name
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise RigError(f"{file}: TOML syntax: {exc}") from None
+    top = _Table(file, "", doc)
+    rig_t = top.sub("rig", optional=False)
+    name = rig_t.str("name")
+    urdf_path = (path.parent / rig_t.str("urdf")).resolve()
+    urdf = check_urdf(urdf_path)
+    fixed_base = rig_t.get("fixed_base", True)
+    if not isinstance(fixed_base, bool):
+        raise RigError(f"{rig_t.where('fixed_base')}: expected true or false, got {fixed_base!r}")
+    base_pos = rig_t.vec("base_position_m", 3, (0.0, 0.0, 0.0))
+    base_rpy = rig_t.vec("base_rpy_rad", 3, (0.0, 0.0, 0.0))
+    seed = rig_t.num("seed", 0, integer=True, lo=0)
+    docstr = rig_t.str("doc", "")
+    rig_t.finish()
+
+    ph_t = top.sub("physics")
+    physics = PhysicsConfig(
+        dt_s=ph_t.num("dt_s", 1e-4, lo=0.0, lo_open=True, hi=0.01),
+        gravity_m_s2=ph_t.vec("gravity_m_s2", 3, (0.0, 0.0, -9.81)),
+        solver_iterations=ph_t.num("solver_iterations", 50, integer=True, lo=1),
+        max_joint_velocity_rad_s=ph_t.num("max_joint_velocity_rad_s", 1000.0, lo=0.0, lo_open=True),
+        contact_erp=ph_t.num("contact_erp", 0.2, lo=0.0, hi=1.0),
+        friction=ph_t.num("friction", 0.9, lo=0.0),
+    )
+    ph_t.finish()
+
+    host_t = top.sub("host")
+    host_period_s = host_t.num("period_s", 1e-3, lo=0.0, lo_open=True)
+    host_t.finish()
+    ratio = host_period_s / physics.dt_s
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise RigError(f"{file}: host.period_s = {host_period_s} is not a whole number of physics.dt_s = {physics.dt_s}")
+
+    bus_t = top.sub("bus")
+    try:
+        bus = BusConfig(
+            mode=BusMode(bus_t.str("mode", "fd", choices=("classic", "fd"))),
+            nominal_bps=bus_t.num("nominal_bps", 1_000_000, integer=True, lo=1),
+            data_bps=bus_t.num("data_bps", 5_000_000, integer=True, lo=1),
+            stuffing=Stuffing(bus_t.str("stuffing", "actual", choices=("actual", "worst"))),
+            tx_queue_frames=bus_t.num("tx_queue_frames", 32, integer=True, lo=1),
+        )
+    except ValueError as exc:
+        if isinstance(exc, RigError):
+            raise
+        raise RigError(f"{file}: bus: {exc}") from None
+    bus_t.finish()
+    fd = bus.mode is BusMode.FD
+
+    defaults = top.sub("defaults")
+    d_motor = _dataclass_from(defaults.sub("motor"), MotorParams, MotorParams())
+    d_enc = _dataclass_from(defaults.sub("encoder"), EncoderParams, EncoderParams())
+    d_drive = defaults.sub("drive").data
+    defaults.finish()
+
+    joint_tables = top.items("joint")
+    if not joint_tables:
+        raise RigError(f"{file}: joint: at least one [[joint]] is required")
+    n = len(joint_tables)
+    max_slots = 31 if fd else 3
+    joints: list[JointConfig] = []
+    for idx, jt in enumerate(joint_tables):
+        jname = jt.str("name")
+        if jname not in urdf.joints:
+            raise RigError(f"{jt.where('name')}: {jname!r} is not a joint of {urdf_path.name} "
+                           f"(joints: {sorted(urdf.joints)})")
+        if urdf.joints[jname] not in ("revolute", "continuous", "prismatic"):
+            raise RigError(f"{jt.where('name')}: joint {jname!r} is {urdf.joints[jname]}, not revolute/continuous/prismatic")
+        node = jt.num("node", idx + 1, integer=True, lo=0, hi=31)
+        group = jt.num("ref_group", idx // max_slots, integer=True, lo=0, hi=31)
+        slot = jt.num("ref_slot", idx % max_slots, integer=True, lo=0, hi=30)
+        init = jt.num("initial_pos_rad", 0.0)
+        motor = _dataclass_from(jt.sub("motor"), MotorParams, d_motor)
+        enc = _dataclass_from(jt.sub("encoder"), EncoderParams, d_enc)
+        if motor.kt_Nm_A <= 0:
+            raise RigError(f"{jt.where('motor')}.kt_Nm_A: expected a number > 0, got {motor.kt_Nm_A}")
+        if motor.gear_ratio <= 0:
+            raise RigError(f"{jt.where('motor')}.gear_ratio: expected a number > 0, got {motor.gear_ratio}")
+        if enc.pulses_per_rev < 1:
+            raise RigError(f"{jt.where('encoder')}.pulses_per_rev: expected an integer >= 1, got {enc.pulses_per_rev}")
+        if enc.miss_probability > 1:
+            raise RigError(f"{jt.where('encoder')}.miss_probability: expected 0..1, got {enc.miss_probability}")
+        drive_t = jt.sub("drive")
+        drive = {**d_drive, **drive_t.data, **((overrides or {}).get("drive", {}))}
+        drive.setdefault("node_id", node)
+        drive.setdefault("ref_group", group)
+        drive.setdefault("ref_slot", slot)
+        drive.setdefault("enc_counts_per_rev", enc.counts_per_rev)
+        drive.setdefault("gear_ratio", motor.gear_ratio)
+        drive.setdefault("kt_nominal_Nm_A", motor.kt_Nm_A)
+        drive.setdefault("fb_form", 1 if fd else 0)
+        jt.used.update(("motor", "encoder", "drive"))
+        jt.finish()
+        for key, value in drive.items():
+            desc = PARAMS.get(key)
+            where = f"{file}: joint[{idx}].drive.{key}"
+            if desc is None:
+                raise RigError(f"{where}: not a drive parameter of protocol/params.toml")
+            if desc.read_only:
+                raise RigError(f"{where}: parameter is read-only")
+            _num(where, value, lo=desc.min, hi=desc.max, integer=desc.type != "f32")
+        joints.append(JointConfig(jname, node, group, slot, motor, enc, drive, init))
+    nodes = [j.node for j in joints]
+    if len(set(nodes)) != len(nodes):
+        raise RigError(f"{file}: joint: node ids repeat {nodes}")
+    # reference forms: smallest that holds each group's highest slot
+    groups: dict[int, list[int]] = {}
+    for j in joints:
+        groups.setdefault(j.ref_group, []).append(j.ref_slot)
+    final: list[JointConfig] = []
+    for j in joints:
+        slots = groups[j.ref_group]
+        if len(set(slots)) != len(slots):
+            raise RigError(f"{file}: joint: reference group {j.ref_group} has repeated slots {slots}")
+        forms = REF_FORMS if fd else REF_FORMS[:1]
+        form = next((k for k, f in enumerate(REF_FORMS) if f in forms and REF_SLOTS[f] > max(slots)), None)
+        if form is None:
+            raise RigError(f"{file}: joint {j.name}: slot {max(slots)} does not fit a "
+                           f"{'CAN-FD' if fd else 'classic'} reference frame")
+        drive = dict(j.drive)
+        drive.setdefault("ref_form", form)
+        final.append(replace(j, drive=drive))
+
+    sensors = []
+    for st in top.items("force_sensor"):
+        link = st.str("link")
+        if link not in urdf.links:
+            raise RigError(f"{st.where('link')}: {link!r} is not a link of {urdf_path.name}")
+        pts = st.get("points_m")
+        if not isinstance(pts, list) or not pts:
+            raise RigError(f"{st.where('points_m')}: expected a list of [x, y, z] points")
+        points = tuple(_vec(f"{st.where('points_m')}[{i}]", p, 3) for i, p in enumerate(pts))
+        labels = st.get("labels", [f"p{i}" for i in range(len(points))])
+        if not isinstance(labels, list) or len(labels) != len(points):
+            raise RigError(f"{st.where('labels')}: expected {len(points)} labels")
+        sensors.append(ForceSensorConfig(st.str("name"), link, points, tuple(str(x) for x in labels)))
+        st.finish()
+
+    terrain = []
+    for tt in top.items("terrain"):
+        kind = tt.str("kind", choices=("plane", "slope", "box"))
+        terrain.append(TerrainConfig(
+            kind=kind,
+            size_m=tt.vec("size_m", 3, (0.0, 0.0, 0.0)),
+            position_m=tt.vec("position_m", 3, (0.0, 0.0, 0.0)),
+            angle_deg=tt.num("angle_deg", 0.0, lo=-45.0, hi=45.0),
+            start_m=tt.num("start_m", 0.0),
+            name=tt.str("name", kind),
+        ))
+        if kind == "box" and min(terrain[-1].size_m) <= 0:
+            raise RigError(f"{tt.where('size_m')}: a box needs three sizes > 0, got {terrain[-1].size_m}")
+        tt.finish()
+
+    forces = []
+    for ft in top.items("external_force"):
+        link = ft.str("link")
+        if link not in urdf.links:
+            raise RigError(f"{ft.where('link')}: {link!r} is not a link of {urdf_path.name}")
+        direction = ft.vec("direction", 3)
+        norm = math.sqrt(sum(c * c for c in direction))
+        if norm == 0:
+            raise RigError(f"{ft.where('direction')}: zero vector")
+        forces.append(ExternalForceConfig(
+            link=link, point_m=ft.vec("point_m", 3, (0.0, 0.0, 0.0)),
+            direction=tuple(c / norm for c in direction),
+            kind=ft.str("kind", choices=("constant", "sine", "ramp_hold", "pulse")),
+            amplitude_N=ft.num("amplitude_N"), start_s=ft.num("start_s", 0.0, lo=0.0),
+            duration_s=ft.num("duration_s", math.inf, lo=0.0, lo_open=True) if "duration_s" in ft.data else math.inf,
+            freq_hz=ft.num("freq_hz", 0.0, lo=0.0), offset_N=ft.num("offset_N", 0.0)))
+        ft.finish()
+
+    impulses = []
+    for it in top.items("impulse"):
+        link = it.str("link")
+        if link not in urdf.links:
+            raise RigError(f"{it.where('link')}: {link!r} is not a link of {urdf_path.name}")
+        impulses.append(ImpulseConfig(link, it.num("time_s", lo=0.0), it.vec("impulse_N_s", 3),
+                                      it.num("duration_s", 0.01, lo=0.0, lo_open=True)))
+        it.finish()
+    extra = top.get("experiment", {})
+    if not isinstance(extra, dict):
+        raise RigError(f"{file}: experiment: expected a table")
+    top.finish()
+    return Rig(name=name, toml_path=path, urdf_path=urdf_path, fixed_base=fixed_base, base_position_m=base_pos,
+               base_rpy_rad=base_rpy, physics=physics, host_period_s=host_period_s, bus=bus, joints=tuple(final),
+               force_sensors=tuple(sensors), terrain=tuple(terrain), external_forces=tuple(forces),
+               impulses=tuple(impulses), seed=seed, doc=docstr, extra=extra)

@@ -1,0 +1,533 @@
+"""A set of functions with priorities: selection, reconfiguration, and the joint references (thesis 4.4, 4.6).
+
+One host cycle (``FunctionSet.step``):
+
+1. Layers: x_v = vT_r x_r, x_a = fk(x_v), f_a = aT_r^-T f_r (see ``layers``).
+2. Every function's row of the cooperative Jacobian fT_r = fT_a aT_v vT_r (4.30), with
+   workspace rows t_a -> t_a aT_r (4.36), virtual rows t_v -> t_v vT_r (4.35), real rows
+   as they are (4.34).  Its coordinate state: x_f = t . x_layer (4.24), x_f' = t_r . x_r'
+   (4.28), f_f = t_force . f_layer (4.27).
+3. u_f of the selected functions (acceleration dimension) and the joint acceleration
+   references
+       a_ref = fT_r^+ u_f,  fT_r^+ = (fT_r^T fT_r)^-1 fT_r^T                        (4.31)
+   The drives multiply by the nominal inertia (tau_r = M_n a_ref, 4.31), so the host
+   sends a_ref.  The selection always holds exactly M rows with rank M, so fT_r is
+   square, fT_r^+ = fT_r^-1, and rank(M_n fT_r^+) = M (4.32) holds because M_n is a
+   positive diagonal.
+4. Performance limits are checked; an activation or release reconfigures (below) and the
+   references change over smoothly (below).
+
+Selection (4.4.3, 4.4.4, the standby rule).  Task functions are taken in priority order;
+a function whose row is linearly dependent on the rows already taken (4.16 fails) or
+that comes after the rank has reached M (4.17: more functions than DOF) is put in
+STANDBY.  If the rank stays below M, ``FunctionSetError`` names the rank and the
+functions: the seed says a function must then be added (4.32).  ``strict=True`` makes
+any standby at configuration an error instead.
+
+Reconfiguration for exception handling (4.6.5), when limit L with mode t_L activates:
+walk the selected functions from the lowest priority up (only those less important than
+L); replace the first c with t_L . t_c != 0 (the seed's step 5) *and* for which the exchange
+keeps rank M (our guard: the coefficient of row c in t_L = k fT_r is non-zero); if no
+function passes both tests, the first that keeps rank is taken.  The replaced function
+goes to STANDBY and returns when L is released (else the most important standby task
+function that restores rank M).  If nothing can take the row back, L stays active.
+Actuator breakdown (torque limit 0 on motor k): functions flagged
+``requires_all_actuators`` (grasp: an internal force needs both sides pushing) whose
+mode involves motor k are replaced first -- the seed's reading of 4.5.3 ("the grasp
+function for load_2 was replaced since the function cannot be executed without the
+input force on robot_4").  With these rules the seed's matrices come out exactly:
+(4.18) normal run, (4.19) velocity limit on robot 1 (IM to standby), (4.20) breakdown
+of robot 4 (grasp 2 replaced) with robot 1 at its velocity limit (IM replaced).
+
+Smooth changeover (the seed saw force glitches at switching, 4.5.2).  After a
+reconfiguration both the old and the new configuration are evaluated for
+``blend_s`` (``limit_blend_s`` when a performance limit activates, default 0 so that
+limits act at once) and a_ref = (1 - l) a_old + l a_new with l rising linearly over
+the blend.  Newly entering functions start bumplessly (``Function.reset``: observers
+take the present disturbance, holding grasps take the present force).  The largest
+reference step during each changeover is recorded (``stats.max_changeover_step``) so
+the glitch is measured, not assumed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from .function import (
+    FUNCTION_TYPES,
+    Activity,
+    CoordState,
+    Function,
+    Kind,
+    Layer,
+    LimitContext,
+    LimitFunction,
+    TorqueLimit,
+)
+from .layers import Layers
+
+__all__ = ["FunctionSet", "FunctionSetError", "SingularConfigurationError", "Event", "SetStats", "load_function_set", "function_from_dict"]
+
+_RANK_TOL = 1e-9
+_COND_MAX = 1e8
+
+
+class FunctionSetError(ValueError):
+    """A function set that cannot give joint references (rank, dimensions, names)."""
+
+
+class SingularConfigurationError(FunctionSetError):
+    """fT_r became (numerically) singular at this pose (a pose-dependent Jacobian)."""
+
+
+@dataclass
+class Event:
+    t_s: float
+    what: str  # "activate", "release", "replace", "standby", "reconfigure", "blocked"
+    function: str
+    detail: str = ""
+
+
+@dataclass
+class SetStats:
+    cycles: int = 0
+    reconfigurations: int = 0
+    max_changeover_step: float = 0.0  # largest |a_ref[k] - a_ref[k-1]| (rad/s^2 or m/s^2) inside a changeover
+    last_changeover_step: float = 0.0
+    blocked_limits: int = 0  # limit activations that could not be placed
+    events: list[Event] = field(default_factory=list)
+
+
+def _rank(m: np.ndarray) -> int:
+    if m.size == 0:
+        return 0
+    return int(np.linalg.matrix_rank(m, tol=_RANK_TOL * max(1.0, float(np.abs(m).max())) * max(m.shape)))
+
+
+class FunctionSet:
+    """Functions with priorities on M joints; ``step`` gives the joint acceleration references."""
+
+    def __init__(
+        self,
+        functions: Iterable[Function],
+        n_joints: int,
+        *,
+        layers: Layers | None = None,
+        inertia_n: Iterable[float] | None = None,
+        blend_s: float = 0.005,
+        limit_blend_s: float = 0.0,
+        strict: bool = False,
+    ) -> None:
+        self.functions: list[Function] = list(functions)
+        self.n = int(n_joints)
+        if self.n < 1:
+            raise FunctionSetError(f"n_joints must be >= 1, got {n_joints}")
+        self.layers = layers if layers is not None else Layers(self.n)
+        if self.layers.n != self.n:
+            raise FunctionSetError(f"layers are for {self.layers.n} motors, the set for {self.n}")
+        self.inertia_n = np.ones(self.n) if inertia_n is None else np.asarray(list(inertia_n), dtype=float)
+        if self.inertia_n.shape != (self.n,) or not np.all(self.inertia_n > 0):
+            raise FunctionSetError(f"inertia_n must be {self.n} positive values, got {self.inertia_n}")
+        self.blend_s = float(blend_s)
+        self.limit_blend_s = float(limit_blend_s)
+        self.strict = bool(strict)
+        names = [f.name for f in self.functions]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise FunctionSetError(f"function names must be unique; repeated: {dup}")
+        for f in self.functions:
+            if f.row.size != self.n:
+                raise FunctionSetError(f"function {f.name!r}: row has {f.row.size} entries, the {f.layer.value} layer has {self.n}")
+        # stable priority order: priority number, then order given
+        self._order = sorted(range(len(self.functions)), key=lambda i: (self.functions[i].priority, i))
+        self._index = {f.name: i for i, f in enumerate(self.functions)}
+        self._task = [i for i in self._order if self.functions[i].kind is Kind.TASK]
+        self._limit = [i for i in self._order if self.functions[i].kind is Kind.LIMIT]
+        self._layer_groups = {
+            layer: np.array([i for i in range(len(self.functions)) if self.functions[i].layer is layer], dtype=int)
+            for layer in Layer
+        }
+        self._rows_layer = np.array([f.row for f in self.functions]) if self.functions else np.zeros((0, self.n))
+        self._force_rows = np.array([f.force_row for f in self.functions]) if self.functions else np.zeros((0, self.n))
+        self.stats = SetStats()
+        self._t_s = 0.0
+        self._replaced_by: dict[int, int] = {}  # limit index -> task index it replaced
+        self._rows_r = self._compute_rows_r(self.layers.update(np.zeros(self.n), np.zeros(self.n)))
+        self._base: list[int] = []
+        self._sel: list[int] = []
+        self._configure_base()
+        self._old_sel: list[int] | None = None
+        self._old_inv: np.ndarray | None = None
+        self._blend_n = 0
+        self._blend_i = 0
+        self._last_a: np.ndarray | None = None
+        self._pending_reset: list[int] = list(self._sel)
+
+    # ------------------------------------------------------------------ configuration
+    def _compute_rows_r(self, ls) -> np.ndarray:
+        rows = self._rows_layer.copy()
+        g = self._layer_groups[Layer.WORKSPACE]
+        if g.size:
+            rows[g] = self._rows_layer[g] @ ls.aT_r
+        g = self._layer_groups[Layer.VIRTUAL]
+        if g.size:
+            rows[g] = self._rows_layer[g] @ ls.vT_r
+        return rows
+
+    def _configure_base(self) -> None:
+        taken: list[int] = []
+        for i in self._task:
+            f = self.functions[i]
+            if len(taken) == self.n:
+                f.activity = Activity.STANDBY
+                self.stats.events.append(Event(self._t_s, "standby", f.name, f"more functions than DOF ({self.n}) (4.17)"))
+                continue
+            if _rank(self._rows_r[taken + [i]]) == len(taken) + 1:
+                taken.append(i)
+                f.activity = Activity.ACTIVE
+            else:
+                f.activity = Activity.STANDBY
+                self.stats.events.append(Event(self._t_s, "standby", f.name, "mode dependent on higher-priority functions (4.16)"))
+        for i in self._limit:
+            self.functions[i].activity = Activity.INACTIVE
+        standby = [self.functions[i].name for i in self._task if i not in taken]
+        if len(taken) < self.n:
+            raise FunctionSetError(
+                f"function set has rank {len(taken)} < {self.n} DOF (4.17, 4.32): add a function "
+                f"independent of {[self.functions[i].name for i in taken]}"
+                + (f"; dependent/standby: {standby}" if standby else "")
+            )
+        if self.strict and standby:
+            raise FunctionSetError(f"strict set: functions {standby} would be on standby (dependent or beyond {self.n} DOF)")
+        self._base = taken
+        self._sel = list(taken)
+        self._replaced_by.clear()
+        self._inv_base = self._inverse(self._base)
+        self._inv = self._inv_base
+
+    def _inverse(self, sel: list[int]) -> np.ndarray:
+        t = self._rows_r[sel]
+        try:
+            inv = np.linalg.inv(t)
+        except np.linalg.LinAlgError as e:
+            raise SingularConfigurationError(f"fT_r singular for {[self.functions[i].name for i in sel]}") from e
+        cond = np.linalg.norm(t, 1) * np.linalg.norm(inv, 1)
+        if not math.isfinite(cond) or cond > _COND_MAX:
+            raise SingularConfigurationError(
+                f"fT_r ill-conditioned (cond_1 = {cond:.3g} > {_COND_MAX:g}) for {[self.functions[i].name for i in sel]}"
+            )
+        return inv
+
+    def _sorted(self, sel: list[int]) -> list[int]:
+        return sorted(sel, key=lambda i: (self.functions[i].priority, i))
+
+    def _place_limit(self, li: int) -> bool:
+        lim = self.functions[li]
+        t_l = self._rows_r[li]
+        coeff = t_l @ self._inv  # t_L = coeff @ T  (exchange keeps rank iff coeff[pos] != 0)
+        scale = max(1.0, float(np.abs(coeff).max()))
+        pos_of = {i: p for p, i in enumerate(self._sel)}
+        # only task functions less important than L give up their row (limits never replace limits)
+        cands = [i for i in reversed(self._sorted(self._sel)) if self.functions[i].kind is Kind.TASK and self.functions[i].priority >= lim.priority]
+        if isinstance(lim, TorqueLimit) and lim.tau_max_Nm == 0.0:
+            k = lim.joint
+            first = [i for i in cands if self.functions[i].requires_all_actuators and self._rows_r[i, k] != 0.0]
+            cands = first + [i for i in cands if i not in first]
+        keeps = [i for i in cands if abs(coeff[pos_of[i]]) > 1e-9 * scale]
+        chosen = next((i for i in keeps if abs(float(t_l @ self._rows_r[i])) > 1e-12), None)
+        if chosen is None and keeps:
+            chosen = keeps[0]
+        if chosen is None:
+            self.stats.blocked_limits += 1
+            self.stats.events.append(Event(self._t_s, "blocked", lim.name, "no function can give up its row with rank kept"))
+            return False
+        self._sel = self._sorted([li if i == chosen else i for i in self._sel])
+        self._replaced_by[li] = chosen
+        self.functions[chosen].activity = Activity.STANDBY
+        lim.activity = Activity.ACTIVE
+        self.stats.events.append(Event(self._t_s, "activate", lim.name, f"replaces {self.functions[chosen].name} (4.6.5)"))
+        self._inv = self._inverse(self._sel)
+        return True
+
+    def _release_limit(self, li: int) -> bool:
+        lim = self.functions[li]
+        rest = [i for i in self._sel if i != li]
+        back = self._replaced_by.get(li)
+        others = [i for i in self._task if i not in self._sel and i not in self._replaced_by.values()]
+        cands = ([back] if back is not None else []) + [i for i in others if i != back]
+        for c in cands:
+            if _rank(self._rows_r[rest + [c]]) == self.n:
+                self._sel = self._sorted(rest + [c])
+                self._replaced_by.pop(li, None)
+                lim.activity = Activity.INACTIVE
+                self.functions[c].activity = Activity.ACTIVE
+                self._pending_reset.append(c)
+                self.stats.events.append(Event(self._t_s, "release", lim.name, f"{self.functions[c].name} returns"))
+                self._inv = self._inverse(self._sel)
+                return True
+        return False
+
+    # ------------------------------------------------------------------ public
+    @property
+    def selected(self) -> list[str]:
+        """Names of the functions in fT_r, in row order (priority order)."""
+        return [self.functions[i].name for i in self._sel]
+
+    @property
+    def T(self) -> np.ndarray:
+        """The present fT_r, rows in priority order (compare with 4.18-4.20)."""
+        return self._rows_r[self._sel].copy()
+
+    def activity(self) -> dict[str, str]:
+        return {f.name: f.activity.value for f in self.functions}
+
+    def function(self, name: str) -> Function:
+        try:
+            return self.functions[self._index[name]]
+        except KeyError:
+            raise FunctionSetError(f"no function named {name!r}; known: {sorted(self._index)}") from None
+
+    def set_torque_limit(self, name: str, tau_max_Nm: float) -> None:
+        """Change a torque-limit function's limit; 0 declares the actuator broken down (4.3.4)."""
+        f = self.function(name)
+        if not isinstance(f, TorqueLimit):
+            raise FunctionSetError(f"function {name!r} is a {f.type_name}, not a torque limit")
+        if tau_max_Nm < 0:
+            raise FunctionSetError(f"torque limit of {name!r} must be >= 0, got {tau_max_Nm}")
+        f.tau_max_Nm = float(tau_max_Nm)
+
+    def breakdown(self, joint: int) -> str:
+        """Declare joint `joint`'s actuator broken: its torque limit becomes 0. Returns that function's name."""
+        for i in self._limit:
+            f = self.functions[i]
+            if isinstance(f, TorqueLimit) and f.joint == joint:
+                f.tau_max_Nm = 0.0
+                return f.name
+        raise FunctionSetError(f"no torque-limit function on joint {joint}: add one to handle its breakdown")
+
+    def replace_task(self, old: str, new: Function) -> None:
+        """Task shift (4.6.4): ``new`` takes ``old``'s place; the set reconfigures with a smooth changeover."""
+        oi = self._index.get(old)
+        if oi is None:
+            raise FunctionSetError(f"no function named {old!r}")
+        if new.name in self._index and new.name != old:
+            raise FunctionSetError(f"function name {new.name!r} already in the set")
+        if new.row.size != self.n:
+            raise FunctionSetError(f"function {new.name!r}: row has {new.row.size} entries, need {self.n}")
+        if self._replaced_by:
+            raise FunctionSetError("task shift while performance limits are active is not supported; wait for their release")
+        prev_sel, prev_inv = list(self._sel), self._inv
+        funcs = list(self.functions)
+        funcs[oi] = new
+        saved = (self.functions, self._rows_layer, self._force_rows, self._rows_r, self._layer_groups, self._order, self._index, self._task, self._limit)
+        try:
+            self._rebuild(funcs)
+            self._configure_base()
+        except FunctionSetError:
+            (self.functions, self._rows_layer, self._force_rows, self._rows_r, self._layer_groups, self._order, self._index, self._task, self._limit) = saved
+            self._sel, self._inv = prev_sel, prev_inv
+            raise
+        self.stats.events.append(Event(self._t_s, "replace", new.name, f"task shift from {old}"))
+        self._start_changeover(prev_sel, prev_inv, self.blend_s)
+        self._pending_reset = [i for i in self._sel if i not in prev_sel or i == oi]
+
+    def _rebuild(self, funcs: list[Function]) -> None:
+        self.functions = funcs
+        self._order = sorted(range(len(funcs)), key=lambda i: (funcs[i].priority, i))
+        self._index = {f.name: i for i, f in enumerate(funcs)}
+        self._task = [i for i in self._order if funcs[i].kind is Kind.TASK]
+        self._limit = [i for i in self._order if funcs[i].kind is Kind.LIMIT]
+        self._layer_groups = {layer: np.array([i for i in range(len(funcs)) if funcs[i].layer is layer], dtype=int) for layer in Layer}
+        self._rows_layer = np.array([f.row for f in funcs])
+        self._force_rows = np.array([f.force_row for f in funcs])
+        self._rows_r = self._compute_rows_r(self.layers.update(np.zeros(self.n), np.zeros(self.n)))
+
+    def _start_changeover(self, old_sel: list[int], old_inv: np.ndarray, blend_s: float) -> None:
+        self.stats.reconfigurations += 1
+        self.stats.events.append(Event(self._t_s, "reconfigure", ",".join(self.selected)))
+        self._old_sel, self._old_inv = old_sel, old_inv
+        self._blend_n = max(0, int(round(blend_s / self._dt))) if getattr(self, "_dt", 0.0) > 0 else 0
+        self._blend_i = 0
+        self.stats.last_changeover_step = 0.0
+
+    # ------------------------------------------------------------------ the cycle
+    def step(
+        self,
+        pos: np.ndarray,
+        vel: np.ndarray,
+        force: np.ndarray,
+        t_s: float,
+        dt_s: float,
+        tau_dis_Nm: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """One host cycle: joint positions/velocities/external forces (joint side) -> joint acceleration references."""
+        pos = np.asarray(pos, dtype=float)
+        vel = np.asarray(vel, dtype=float)
+        force = np.asarray(force, dtype=float)
+        if pos.shape != (self.n,) or vel.shape != (self.n,) or force.shape != (self.n,):
+            raise FunctionSetError(f"step: pos, vel, force must each have {self.n} entries, got {pos.shape}, {vel.shape}, {force.shape}")
+        self._t_s, self._dt = float(t_s), float(dt_s)
+        tau_dis = np.zeros(self.n) if tau_dis_Nm is None else np.asarray(tau_dis_Nm, dtype=float)
+        ls = self.layers.update(pos, force)
+        if self.layers.dynamic:
+            self._rows_r = self._compute_rows_r(ls)
+            self._inv_base = self._inverse(self._base)
+            self._inv = self._inverse(self._sel)
+        rows = self._rows_r
+        xs = np.empty(len(self.functions))
+        fs = np.empty(len(self.functions))
+        for layer, src_x, src_f in ((Layer.REAL, ls.x_r, ls.f_r), (Layer.VIRTUAL, ls.x_v, ls.f_v), (Layer.WORKSPACE, ls.x_a, ls.f_a)):
+            g = self._layer_groups[layer]
+            if g.size:
+                xs[g] = self._rows_layer[g] @ src_x
+                fs[g] = self._force_rows[g] @ src_f
+        vs = rows @ vel
+        states = [CoordState(float(xs[i]), float(vs[i]), float(fs[i]), self._t_s, self._dt) for i in range(len(self.functions))]
+        for i in self._pending_reset:
+            self.functions[i].reset(states[i])
+        self._pending_reset = []
+        for i in self._task:
+            self.functions[i].observe(states[i])
+
+        u = np.zeros(len(self.functions))
+        done = np.zeros(len(self.functions), dtype=bool)
+
+        def task_u(i: int) -> float:
+            if not done[i]:
+                u[i] = self.functions[i].accel(states[i])
+                done[i] = True
+            return u[i]
+
+        a_base = self._inv_base @ np.array([task_u(i) for i in self._base])
+        ctx = LimitContext(a_base, a_base, rows[0], self.inertia_n, tau_dis)
+
+        def sel_u(sel: list[int]) -> np.ndarray:
+            out = np.empty(len(sel))
+            for p, i in enumerate(sel):
+                f = self.functions[i]
+                if f.kind is Kind.LIMIT:
+                    ctx.row_r = rows[i]
+                    out[p] = f.accel_limit(states[i], ctx)  # type: ignore[attr-defined]
+                else:
+                    out[p] = task_u(i)
+            return out
+
+        a_cur = self._inv @ sel_u(self._sel) if self._sel != self._base else a_base
+        # performance limits (4.3.3): activation against what is asked now, release against the base set
+        changed = False
+        activated = False
+        prev_sel, prev_inv = list(self._sel), self._inv
+        for li in self._limit:
+            lim: LimitFunction = self.functions[li]  # type: ignore[assignment]
+            ctx.row_r = rows[li]
+            ctx.acc_cur_rad_s2 = a_cur
+            if lim.activity is Activity.ACTIVE:
+                if lim.should_release(states[li], ctx) and self._release_limit(li):
+                    changed = True
+            elif lim.should_activate(states[li], ctx):
+                if self._place_limit(li):
+                    changed = activated = True
+                    self._pending_reset.append(li)
+                else:
+                    lim.activity = Activity.STANDBY
+            elif lim.activity is Activity.STANDBY:
+                lim.activity = Activity.INACTIVE
+        if changed:
+            for i in self._pending_reset:
+                self.functions[i].reset(states[i])
+            self._pending_reset = []
+            self._start_changeover(prev_sel, prev_inv, self.limit_blend_s if activated else self.blend_s)
+            a_cur = self._inv @ sel_u(self._sel)
+        a = a_cur
+        if self._old_sel is not None:
+            if self._blend_i < self._blend_n:
+                self._blend_i += 1
+                lam = self._blend_i / (self._blend_n + 1)
+                a_old = self._old_inv @ sel_u(self._old_sel)
+                a = (1.0 - lam) * a_old + lam * a_cur
+            if self._last_a is not None:
+                step = float(np.abs(a - self._last_a).max())
+                self.stats.last_changeover_step = max(self.stats.last_changeover_step, step)
+                self.stats.max_changeover_step = max(self.stats.max_changeover_step, step)
+            if self._blend_i >= self._blend_n:
+                self._old_sel = None
+        self._last_a = a
+        self.stats.cycles += 1
+        return a
+
+
+# ---------------------------------------------------------------------- TOML / dict description
+_COMMON_KEYS = {"name", "type", "row", "priority", "layer", "force_row", "mass", "friction", "requires_all_actuators"}
+
+
+def function_from_dict(d: dict, where: str = "function") -> Function:
+    """Build one function from a dict such as a TOML [[function]] table."""
+    if not isinstance(d, dict):
+        raise FunctionSetError(f"{where}: expected a table, got {type(d).__name__}")
+    for key in ("name", "type", "row", "priority"):
+        if key not in d:
+            raise FunctionSetError(f"{where}: missing key {key!r}")
+    typ = d["type"]
+    cls = FUNCTION_TYPES.get(typ)
+    if cls is None:
+        raise FunctionSetError(f"{where} ({d['name']!r}): unknown type {typ!r}; known: {sorted(FUNCTION_TYPES)}")
+    kwargs = {k: v for k, v in d.items() if k not in ("name", "type", "row")}
+    try:
+        return cls(d["name"], d["row"], **kwargs)
+    except TypeError as e:
+        raise FunctionSetError(f"{where} ({d['name']!r}, type {typ}): bad or missing parameter: {e}") from None
+    except ValueError as e:
+        raise FunctionSetError(f"{where}: {e}") from None
+
+
+def load_function_set(source: str | Path, *, layers: Layers | None = None) -> FunctionSet:
+    """Load a function set from a TOML file path or TOML text.
+
+    Layout::
+
+        [set]
+        joints = 4
+        inertia_n = [2.0, 2.0, 2.0, 2.0]   # optional, M_n diagonal
+        blend_s = 0.005                     # optional
+        [[function]]
+        name = "grasp1"; type = "grasp"; priority = 4; row = [1, -1, 0, 0]
+        mass = 2.0; force_gain = 1.0; force_cmd = 2.0
+    """
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and source.endswith(".toml")):
+        path = Path(source)
+        try:
+            text = path.read_text()
+        except OSError as e:
+            raise FunctionSetError(f"cannot read function set {path}: {e.strerror}") from None
+        where = str(path)
+    else:
+        text, where = str(source), "<text>"
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise FunctionSetError(f"{where}: TOML error: {e}") from None
+    s = doc.get("set")
+    if not isinstance(s, dict) or "joints" not in s:
+        raise FunctionSetError(f"{where}: needs a [set] table with `joints`")
+    unknown = set(s) - {"joints", "inertia_n", "blend_s", "limit_blend_s", "strict"}
+    if unknown:
+        raise FunctionSetError(f"{where}: [set] has unknown keys {sorted(unknown)}")
+    fl = doc.get("function", [])
+    if not isinstance(fl, list) or not fl:
+        raise FunctionSetError(f"{where}: needs at least one [[function]] table")
+    funcs = [function_from_dict(d, f"{where}: function #{k + 1}") for k, d in enumerate(fl)]
+    return FunctionSet(
+        funcs,
+        int(s["joints"]),
+        layers=layers,
+        inertia_n=s.get("inertia_n"),
+        blend_s=float(s.get("blend_s", 0.005)),
+        limit_blend_s=float(s.get("limit_blend_s", 0.0)),
+        strict=bool(s.get("strict", False)),
+    )

@@ -1,0 +1,444 @@
+"""Analysis of a decoded CAN log: what `acceldrive log inspect` prints.
+
+All figures are computed with numpy over whole message types:
+  * per message and node: count, rate, period p50/p99/max and jitter
+    |period - nominal| p99/max, nominal = the DBC's GenMsgCycleTime when set,
+    else the median period;
+  * SYNC-to-feedback latency: each feedback frame carrying a SyncEcho* signal
+    is matched to the latest Sync at or before it whose SyncCounter mod 256
+    equals the echo (searching back up to 8 cycles); latency = t_fb - t_sync;
+  * missed deadlines: for each node and feedback message, the Syncs between
+    its first and last answer that got no answer within the deadline (default
+    the median Sync period, i.e. before the next Sync);
+  * E2E of the reference groups (messages with an E2eCrc and E2eCounter):
+    CRC-8 SAE J1850 (poly 0x1D, init 0xFF, xor-out 0xFF) over the id low byte,
+    id high byte and bytes 1..len-1 (protocol v1), recomputed per frame; counter
+    steps (c - c_prev) mod 15 other than 1 are repeats (0) or skips (lost
+    frames = step - 1); counter 15 is invalid; raw -32768 slots are invalid;
+  * Heartbeat: DriveState changes, rising fault flags, watchdog trips
+    (CntWatchdog increments), drive-side reject counters (CRC, sequence,
+    malformed...) differenced modulo 256, HbSeq restarts (reboots) and gaps;
+  * feedback status bits: rising StFault / StSafeAction, StRefRejected frames;
+  * bus load per window: sum of frame times (busbits) / window length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .busbits import frame_times_s
+from .decode import DecodedMessage, DecodeResult, FastDecoder
+from .frames import FrameTable
+
+E2E_COUNTER_MOD = 15
+CRC8_POLY, CRC8_INIT, CRC8_XOROUT = 0x1D, 0xFF, 0xFF
+MAX_EVENTS_LISTED = 200
+
+
+def _crc8_table(poly: int) -> np.ndarray:
+    tab = np.zeros(256, np.uint8)
+    for i in range(256):
+        c = i
+        for _ in range(8):
+            c = ((c << 1) ^ poly) & 0xFF if c & 0x80 else (c << 1) & 0xFF
+        tab[i] = c
+    return tab
+
+
+CRC8_TABLE = _crc8_table(CRC8_POLY)
+
+
+def e2e_crc8(arb_id: np.ndarray, data: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """Protocol v1 E2E CRC of each frame (rows of ``data`` with their lengths)."""
+    crc = np.full(len(data), CRC8_INIT, np.uint8)
+    crc = CRC8_TABLE[crc ^ (arb_id & 0xFF).astype(np.uint8)]
+    crc = CRC8_TABLE[crc ^ ((arb_id >> 8) & 0xFF).astype(np.uint8)]
+    maxlen = int(length.max()) if len(length) else 0
+    for k in range(1, maxlen):
+        nxt = CRC8_TABLE[crc ^ data[:, k]]
+        crc = np.where(k < length, nxt, crc)
+    return crc ^ np.uint8(CRC8_XOROUT)
+
+
+@dataclass
+class InspectOptions:
+    bitrate: float = 1e6
+    data_bitrate: float = 5e6
+    deadline_us: float | None = None
+    window_s: float = 0.1
+    max_missed: int | None = None
+    max_missed_ratio: float = 1e-3
+    worst_stuffing: bool = False
+
+
+def _pct(x: np.ndarray, q: float) -> float:
+    return float(np.percentile(x, q)) if len(x) else float("nan")
+
+
+def _groups(node: np.ndarray, t: np.ndarray):
+    """(node value, index array in time order) per node."""
+    order = np.lexsort((t, node))
+    sn = node[order]
+    cut = np.flatnonzero(np.diff(sn)) + 1
+    for part in np.split(order, cut):
+        if len(part):
+            yield int(node[part[0]]), part
+
+
+def _fmt_node(dm: DecodedMessage, node: int) -> str:
+    if dm.plan.kind == "Broadcast":
+        return "-"
+    if dm.plan.node_bits == 0:
+        return f"0x{node:X}"
+    return str(node)
+
+
+def analyse(table: FrameTable, dec: DecodeResult, decoder: FastDecoder,
+            opts: InspectOptions | None = None) -> dict:
+    opts = opts or InspectOptions()
+    order_ok = bool(np.all(np.diff(table.t_s) >= 0)) if len(table) > 1 else True
+    t0 = float(table.t_s.min()) if len(table) else 0.0
+    t1 = float(table.t_s.max()) if len(table) else 0.0
+    rep: dict = {
+        "frames": len(table),
+        "duration_s": t1 - t0,
+        "t_first_s": t0,
+        "t_last_s": t1,
+        "time_ordered": order_ok,
+        "unknown_frames": int(len(dec.unknown_rows)),
+        "unknown_ids": _unknown_ids(table, dec),
+        "error_frames": dec.error_frames,
+        "remote_frames": dec.remote_frames,
+        "short_frames": dict(dec.short),
+    }
+    rep["messages"] = _message_stats(dec)
+    sync = dec.messages.get("Sync")
+    rep["sync"] = _sync_stats(sync)
+    deadline_s = (opts.deadline_us * 1e-6 if opts.deadline_us is not None
+                  else rep["sync"].get("period_p50_s") or None)
+    rep["deadline_us"] = deadline_s * 1e6 if deadline_s else None
+    rep["latency"] = _latency(dec, sync, deadline_s)
+    rep["e2e"] = _e2e(table, dec)
+    rep["heartbeat"] = _heartbeat(dec)
+    rep["status_bits"] = _status_bits(dec)
+    rep["busload"] = _busload(table, opts, t0, t1)
+    missed = sum(r["missed"] for r in rep["latency"])
+    expected = sum(r["expected"] for r in rep["latency"])
+    ratio = missed / expected if expected else 0.0
+    fail = (opts.max_missed is not None and missed > opts.max_missed) or (
+        opts.max_missed is None and ratio > opts.max_missed_ratio)
+    rep["verdict"] = {
+        "missed_deadlines": missed,
+        "expected_answers": expected,
+        "missed_ratio": ratio,
+        "threshold": (f"missed <= {opts.max_missed}" if opts.max_missed is not None
+                      else f"missed ratio <= {opts.max_missed_ratio:g}"),
+        "pass": not fail,
+    }
+    return rep
+
+
+def _unknown_ids(table: FrameTable, dec: DecodeResult) -> list:
+    if not len(dec.unknown_rows):
+        return []
+    ids, counts = np.unique(table.arb_id[dec.unknown_rows], return_counts=True)
+    top = np.argsort(-counts)[:20]
+    return [{"id": f"0x{int(ids[i]):X}", "count": int(counts[i])} for i in top]
+
+
+def _message_stats(dec: DecodeResult) -> list:
+    out = []
+    for name, dm in dec.messages.items():
+        nominal = dm.plan.cycle_time_ms * 1e-3 if dm.plan.cycle_time_ms else None
+        for node, idx in _groups(dm.node.astype(np.int64), dm.t_s):
+            t = dm.t_s[idx]
+            per = np.diff(t)
+            row = {"message": name, "node": _fmt_node(dm, node), "count": int(len(idx))}
+            span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+            row["rate_hz"] = (len(t) - 1) / span if span > 0 else None
+            if len(per):
+                nom = nominal if nominal else float(np.median(per))
+                jit = np.abs(per - nom)
+                row.update(period_p50_s=_pct(per, 50), period_p99_s=_pct(per, 99), period_max_s=float(per.max()),
+                           nominal_s=nom, jitter_p99_s=_pct(jit, 99), jitter_max_s=float(jit.max()))
+            out.append(row)
+    return out
+
+
+def _sync_stats(sync: DecodedMessage | None) -> dict:
+    if sync is None or not len(sync):
+        return {"count": 0}
+    t = sync.t_s
+    per = np.diff(t)
+    c = sync.signals["SyncCounter"].astype(np.int64)
+    step = np.mod(np.diff(c), 65536)
+    gaps = np.flatnonzero(step != 1)
+    return {
+        "count": int(len(t)),
+        "period_p50_s": _pct(per, 50) if len(per) else None,
+        "period_p99_s": _pct(per, 99) if len(per) else None,
+        "period_max_s": float(per.max()) if len(per) else None,
+        "counter_gaps": int(len(gaps)),
+        "counter_lost": int(np.sum(np.where(step[gaps] > 0, step[gaps] - 1, 0))),
+        "gap_times_s": [float(t[i + 1]) for i in gaps[:20]],
+    }
+
+
+def _latency(dec: DecodeResult, sync: DecodedMessage | None, deadline_s: float | None) -> list:
+    out = []
+    if sync is None or not len(sync):
+        return out
+    st = sync.t_s
+    so = np.argsort(st, kind="stable")
+    st = st[so]
+    sc = (sync.signals["SyncCounter"].astype(np.int64)[so]) & 0xFF
+    for name, dm in dec.messages.items():
+        echo_sig = next((s for s in dm.signals if s.startswith("SyncEcho")), None)
+        if echo_sig is None:
+            continue
+        echo = dm.signals[echo_sig].astype(np.int64) & 0xFF
+        k = np.searchsorted(st, dm.t_s, side="right") - 1
+        matched = np.full(len(k), -1, np.int64)
+        for back in range(8):
+            cand = k - back
+            free = (matched < 0) & (cand >= 0)
+            hit = free.copy()
+            hit[free] = sc[cand[free]] == echo[free]
+            matched[hit] = cand[hit]
+        for node, idx in _groups(dm.node.astype(np.int64), dm.t_s):
+            m = matched[idx]
+            good = m >= 0
+            lat = dm.t_s[idx][good] - st[m[good]]
+            row = {"message": name, "node": _fmt_node(dm, node), "answers": int(len(idx)),
+                   "unmatched": int((~good).sum())}
+            if len(lat):
+                row.update(latency_p50_us=_pct(lat, 50) * 1e6, latency_p99_us=_pct(lat, 99) * 1e6,
+                           latency_max_us=float(lat.max()) * 1e6)
+                lo, hi = int(m[good].min()), int(m[good].max())
+                expected = hi - lo + 1
+                ontime = m[good] if deadline_s is None else m[good][lat <= deadline_s]
+                answered = np.unique(ontime)
+                missed_idx = np.setdiff1d(np.arange(lo, hi + 1), answered, assume_unique=True)
+                row.update(expected=int(expected), missed=int(len(missed_idx)),
+                           late=int(len(np.unique(m[good])) - len(answered)),
+                           missed_first_times_s=[float(st[i]) for i in missed_idx[:10]])
+            else:
+                row.update(expected=0, missed=0, late=0, missed_first_times_s=[])
+            out.append(row)
+    return out
+
+
+def _e2e(table: FrameTable, dec: DecodeResult) -> list:
+    out = []
+    for name, dm in dec.messages.items():
+        if "E2eCrc" not in dm.signals or "E2eCounter" not in dm.signals:
+            continue
+        rows = dm.rows
+        crc = e2e_crc8(table.arb_id[rows], table.data[rows], table.length[rows])
+        crc_bad = crc != dm.signals["E2eCrc"].astype(np.uint8)
+        slots = [s for s in dm.plan.signals if s.name.startswith("AccRef")]
+        for node, idx in _groups(dm.node.astype(np.int64), dm.t_s):
+            c = dm.signals["E2eCounter"][idx].astype(np.int64)
+            invalid_ctr = c >= E2E_COUNTER_MOD
+            step = np.mod(np.diff(c), E2E_COUNTER_MOD)
+            valid_pair = ~(invalid_ctr[1:] | invalid_ctr[:-1])
+            repeats = np.flatnonzero(valid_pair & (step == 0))
+            skips = np.flatnonzero(valid_pair & (step > 1))
+            invalid_slots = 0
+            if slots:
+                from .decode import raw_signal
+
+                d = table.data[rows[idx]]
+                for s in slots:
+                    r = raw_signal(d, s)
+                    invalid_slots += int((r == (1 << (s.length - 1))).sum())
+            t = dm.t_s[idx]
+            out.append({
+                "message": name, "group": _fmt_node(dm, node), "frames": int(len(idx)),
+                "crc_failures": int(crc_bad[idx].sum()),
+                "crc_failure_times_s": [float(x) for x in t[crc_bad[idx]][:10]],
+                "counter_skips": int(len(skips)), "frames_lost": int((step[skips] - 1).sum()),
+                "counter_repeats": int(len(repeats)), "invalid_counter": int(invalid_ctr.sum()),
+                "invalid_slots": invalid_slots,
+                "gap_times_s": [float(t[i + 1]) for i in np.union1d(skips, repeats)[:10]],
+            })
+    return out
+
+
+_STATES = None
+
+
+def _heartbeat(dec: DecodeResult) -> list:
+    hb = dec.messages.get("Heartbeat")
+    if hb is None:
+        return []
+    plan = hb.plan
+    state_names = plan.signal("DriveState").choices or {} if any(s.name == "DriveState" for s in plan.signals) else {}
+    out = []
+    for node, idx in _groups(hb.node.astype(np.int64), hb.t_s):
+        t = hb.t_s[idx]
+        sig = {k: v[idx].astype(np.int64) for k, v in hb.signals.items()}
+        events = []
+        if "DriveState" in sig:
+            s = sig["DriveState"]
+            events.append({"t_s": float(t[0]), "kind": "state",
+                           "detail": f"first seen in {state_names.get(int(s[0]), s[0])}"})
+            for i in np.flatnonzero(np.diff(s)) + 1:
+                events.append({"t_s": float(t[i]), "kind": "state",
+                               "detail": f"{state_names.get(int(s[i - 1]), s[i - 1])} -> {state_names.get(int(s[i]), s[i])}"})
+        for f in [k for k in sig if k.startswith("Flt")]:
+            v = sig[f]
+            rise = np.flatnonzero((v[1:] != 0) & (v[:-1] == 0)) + 1
+            if v[0]:
+                rise = np.concatenate([[0], rise])
+            for i in rise:
+                events.append({"t_s": float(t[i]), "kind": "fault", "detail": f"{f} set"})
+            for i in np.flatnonzero((v[1:] == 0) & (v[:-1] != 0)) + 1:
+                events.append({"t_s": float(t[i]), "kind": "fault", "detail": f"{f} cleared"})
+        counters = {}
+        for cname in [k for k in sig if k.startswith("Cnt")]:
+            d = np.mod(np.diff(sig[cname]), 256)
+            counters[cname] = int(d.sum())
+            if cname == "CntWatchdog":
+                for i in np.flatnonzero(d) + 1:
+                    events.append({"t_s": float(t[i]), "kind": "watchdog",
+                                   "detail": f"watchdog trip x{int(d[i - 1])}"})
+        reboots = gaps = 0
+        if "HbSeq" in sig:
+            q = sig["HbSeq"]
+            st = np.mod(np.diff(q), 16)
+            for i in np.flatnonzero(st != 1) + 1:
+                if q[i] == 0:
+                    reboots += 1
+                    events.append({"t_s": float(t[i]), "kind": "reboot", "detail": "HbSeq restarted at 0"})
+                else:
+                    gaps += 1
+        events.sort(key=lambda e: e["t_s"])
+        out.append({"node": node, "heartbeats": int(len(idx)), "counters": counters,
+                    "reboots": reboots, "heartbeat_gaps": gaps,
+                    "events": events[:MAX_EVENTS_LISTED], "events_total": len(events)})
+    return out
+
+
+def _status_bits(dec: DecodeResult) -> list:
+    out = []
+    for name, dm in dec.messages.items():
+        if "StFault" not in dm.signals:
+            continue
+        for node, idx in _groups(dm.node.astype(np.int64), dm.t_s):
+            row = {"message": name, "node": _fmt_node(dm, node)}
+            for s in ("StFault", "StSafeAction", "StEncoderError", "StCurrentClamped", "StFieldSaturated"):
+                if s in dm.signals:
+                    v = dm.signals[s][idx]
+                    row[f"{s}_rising"] = int(((v[1:] != 0) & (v[:-1] == 0)).sum() + (v[0] != 0))
+            if "StRefRejected" in dm.signals:
+                row["StRefRejected_frames"] = int(dm.signals["StRefRejected"][idx].sum())
+            out.append(row)
+    return out
+
+
+def _busload(table: FrameTable, opts: InspectOptions, t0: float, t1: float) -> dict:
+    if not len(table):
+        return {}
+    ft, source = frame_times_s(table, opts.bitrate, opts.data_bitrate, opts.worst_stuffing)
+    span = max(t1 - t0, 1e-9)
+    nwin = max(1, int(math.ceil(span / opts.window_s)))
+    b = np.minimum(((table.t_s - t0) / opts.window_s).astype(np.int64), nwin - 1)
+    busy = np.bincount(b, weights=ft, minlength=nwin)
+    full = busy[:-1] / opts.window_s if nwin > 1 else busy / span
+    last_len = span - (nwin - 1) * opts.window_s
+    loads = np.concatenate([full, [busy[-1] / max(last_len, 1e-9)]]) if nwin > 1 else full
+    loads_eval = loads[:-1] if nwin > 2 else loads  # the last window is partial
+    return {
+        "model": source, "bitrate": opts.bitrate, "data_bitrate": opts.data_bitrate,
+        "window_s": opts.window_s, "mean": float(ft.sum() / span),
+        "max": float(loads_eval.max()), "p99": _pct(loads_eval, 99),
+        "max_window_t_s": float(t0 + opts.window_s * int(np.argmax(loads_eval))),
+        "series": [round(float(x), 5) for x in loads],
+    }
+
+
+# ---------------------------------------------------------------- text
+def _ms(x) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x * 1e3:.3f}"
+
+
+def render_text(rep: dict, read_summary: str = "") -> str:
+    L = []
+    if read_summary:
+        L.append(read_summary)
+    L.append(f"{rep['frames']} frames over {rep['duration_s']:.3f} s"
+             + ("" if rep["time_ordered"] else " (timestamps not in order; analysed sorted)"))
+    extra = []
+    if rep["unknown_frames"]:
+        extra.append(f"{rep['unknown_frames']} frames of unknown ids (raw: "
+                     + ", ".join(f"{u['id']} x{u['count']}" for u in rep["unknown_ids"][:8]) + ")")
+    if rep["error_frames"]:
+        extra.append(f"{rep['error_frames']} error frames")
+    if rep["remote_frames"]:
+        extra.append(f"{rep['remote_frames']} remote frames")
+    for k, v in rep["short_frames"].items():
+        extra.append(f"{v} {k} frames shorter than the DBC length (dropped)")
+    L += [f"  {e}" for e in extra]
+    L.append("")
+    L.append("Messages (period and jitter in ms)")
+    L.append(f"  {'message':<12}{'node':>6}{'count':>9}{'rate Hz':>10}{'p50':>9}{'p99':>9}{'max':>9}{'jit p99':>9}{'jit max':>9}")
+    for r in rep["messages"]:
+        rate = f"{r['rate_hz']:.1f}" if r.get("rate_hz") else "-"
+        L.append(f"  {r['message']:<12}{r['node']:>6}{r['count']:>9}{rate:>10}{_ms(r.get('period_p50_s')):>9}"
+                 f"{_ms(r.get('period_p99_s')):>9}{_ms(r.get('period_max_s')):>9}"
+                 f"{_ms(r.get('jitter_p99_s')):>9}{_ms(r.get('jitter_max_s')):>9}")
+    s = rep["sync"]
+    if s.get("count"):
+        L.append("")
+        L.append(f"Sync: {s['count']} cycles, period p50 {_ms(s['period_p50_s'])} ms, p99 {_ms(s['period_p99_s'])} ms, "
+                 f"max {_ms(s['period_max_s'])} ms; counter gaps {s['counter_gaps']} ({s['counter_lost']} cycles lost)")
+    if rep["latency"]:
+        L.append("")
+        dl = rep["deadline_us"]
+        L.append(f"SYNC-to-feedback latency (us), deadline {dl:.1f} us" if dl else "SYNC-to-feedback latency (us)")
+        L.append(f"  {'message':<12}{'node':>6}{'answers':>9}{'p50':>9}{'p99':>9}{'max':>9}{'missed':>8}{'late':>6}{'unmatched':>10}")
+        for r in rep["latency"]:
+            f = lambda k: f"{r[k]:.1f}" if k in r else "-"  # noqa: E731
+            L.append(f"  {r['message']:<12}{r['node']:>6}{r['answers']:>9}{f('latency_p50_us'):>9}{f('latency_p99_us'):>9}"
+                     f"{f('latency_max_us'):>9}{r['missed']:>8}{r['late']:>6}{r['unmatched']:>10}")
+    if rep["e2e"]:
+        L.append("")
+        L.append("Reference E2E (per group)")
+        L.append(f"  {'message':<12}{'group':>6}{'frames':>9}{'crc bad':>9}{'skips':>7}{'lost':>6}{'repeats':>8}{'bad ctr':>8}{'bad slot':>9}")
+        for r in rep["e2e"]:
+            L.append(f"  {r['message']:<12}{r['group']:>6}{r['frames']:>9}{r['crc_failures']:>9}{r['counter_skips']:>7}"
+                     f"{r['frames_lost']:>6}{r['counter_repeats']:>8}{r['invalid_counter']:>8}{r['invalid_slots']:>9}")
+            if r["crc_failures"]:
+                L.append("      first CRC failures at t = " + ", ".join(f"{x:.6f}" for x in r["crc_failure_times_s"][:5]) + " s")
+    if rep["status_bits"]:
+        flagged = [r for r in rep["status_bits"] if any(v for k, v in r.items() if k not in ("message", "node"))]
+        if flagged:
+            L.append("")
+            L.append("Feedback status bits (rising edges / frames)")
+            for r in flagged:
+                L.append(f"  {r['message']} node {r['node']}: "
+                         + ", ".join(f"{k} {v}" for k, v in r.items() if k not in ("message", "node") and v))
+    if rep["heartbeat"]:
+        L.append("")
+        L.append("Heartbeat (drive-side counters are increments over the log)")
+        for h in rep["heartbeat"]:
+            cnt = ", ".join(f"{k[3:]} {v}" for k, v in h["counters"].items())
+            L.append(f"  node {h['node']}: {h['heartbeats']} heartbeats, reboots {h['reboots']}, gaps {h['heartbeat_gaps']}; {cnt}")
+            for e in h["events"][:30]:
+                L.append(f"      t={e['t_s']:.6f} s  {e['kind']:<8} {e['detail']}")
+            if h["events_total"] > 30:
+                L.append(f"      ... {h['events_total'] - 30} more events (see --json)")
+    b = rep["busload"]
+    if b:
+        L.append("")
+        L.append(f"Bus load at {b['bitrate'] / 1e6:g}/{b['data_bitrate'] / 1e6:g} Mbit/s ({b['model']}): mean {b['mean'] * 100:.1f} %, "
+                 f"{b['window_s'] * 1e3:g} ms windows p99 {b['p99'] * 100:.1f} %, max {b['max'] * 100:.1f} % at t={b['max_window_t_s']:.3f} s")
+    v = rep["verdict"]
+    L.append("")
+    L.append(f"Missed deadlines: {v['missed_deadlines']} of {v['expected_answers']} expected answers "
+             f"({v['missed_ratio'] * 100:.3f} %), threshold {v['threshold']}: {'PASS' if v['pass'] else 'FAIL'}")
+    return "\n".join(L)

@@ -1,0 +1,634 @@
+"""Read CAN log files into a FrameTable, fast for the common formats.
+
+``read_log(path)`` chooses a reader by file suffix:
+  .blf   numpy reader written from the BLF object layout (below)
+  .log   numpy reader for candump -L lines, per-line Python for odd lines
+  other  python-can's ``can.LogReader`` (ASC, CSV, TRC, MF4, SQLite ...)
+
+Bad input never raises out of ``read_log``: every frame that can be read is
+returned, and each place where data had to be skipped or reading stopped is
+listed in ``ReadResult.problems`` with its byte offset or line number and the
+reason.
+
+BLF layout used here (binary logging format, little-endian), as documented by
+Vector and as python-can reads and writes it:
+  file header: "LOGG", u32 header size, ..., SYSTEMTIME start (8 x u16) at byte 40.
+  object: base header "LOBJ", u16 header size, u16 header version, u32 object
+  size, u32 object type; version 1 adds u32 time flags (1 = 10 us units,
+  2 = 1 ns units), u16 client, u16 object version, u64 timestamp (32 bytes in
+  all); version 2 puts the timestamp at the same place with 8 more bytes (40).
+  Top-level objects are LOG_CONTAINERs (type 10): u16 compression (0 none,
+  2 zlib), 6 reserved, u32 uncompressed size, 4 reserved, then the data; the
+  concatenated container data is a stream of objects (an object may straddle
+  two containers), each followed by up to 7 padding bytes.
+  CAN_MESSAGE (1) / CAN_MESSAGE2 (86): u16 channel (1-based), u8 flags (0x80
+  remote, 0x01 TX), u8 dlc, u32 id (bit 31 = extended), 8 data bytes.
+  CAN_FD_MESSAGE (100): u16 channel, u8 flags, u8 dlc, u32 id, u32 frame
+  length, u8 bit count, u8 FD flags (1 EDL, 2 BRS, 4 ESI), u8 valid bytes,
+  5 reserved, 64 data bytes.
+  CAN_FD_MESSAGE_64 (101): u8 channel, u8 dlc, u8 valid bytes, u8 tx count,
+  u32 id, u32 frame length, u32 flags (0x10 remote, 0x1000 EDL, 0x2000 BRS,
+  0x4000 ESI), 5 x u32 timing, u16 bit count, u8 direction, u8 extended-data
+  offset, u32 CRC, then the data.
+  CAN_ERROR_EXT (73): u16 channel, u16 length, u32 flags, u8 ecc, u8 position,
+  u8 dlc, 1 reserved, u32 frame length, u32 id, u16 ext flags, 2 reserved, 8 data.
+Timestamps are made exactly as python-can makes them (ticks / 1e5 or 1e9 plus
+the header's start time), so both readers give identical floats.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from .frames import (FLAG_BRS, FLAG_ERR, FLAG_ESI, FLAG_EXT, FLAG_FD, FLAG_RTR, FLAG_TX,
+                     FrameTable, concat, from_messages)
+
+FAST_SUFFIXES = (".blf", ".log")
+
+
+@dataclass
+class ReadProblem:
+    where: str  # "byte 1234", "line 17 (byte 880)", "after frame 5012"
+    reason: str
+
+    def __str__(self) -> str:
+        return f"{self.where}: {self.reason}"
+
+
+@dataclass
+class ReadResult:
+    frames: FrameTable
+    path: str
+    fmt: str
+    reader: str
+    problems: list = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        return not self.problems
+
+    def summary(self) -> str:
+        head = f"{self.path}: {len(self.frames)} frames read ({self.fmt}, {self.reader} reader)"
+        if not self.problems:
+            return head
+        lines = [head + f", {len(self.problems)} problem(s):"]
+        lines += [f"  {p}" for p in self.problems[:20]]
+        if len(self.problems) > 20:
+            lines.append(f"  ... {len(self.problems) - 20} more")
+        return "\n".join(lines)
+
+
+class LogReadError(Exception):
+    """The file cannot be read at all (missing, unknown format, not this format)."""
+
+
+def read_log(path: str | os.PathLike, fast: bool = True) -> ReadResult:
+    """Read every frame of ``path``; ``fast=False`` forces python-can's reader."""
+    p = Path(path)
+    if not p.is_file():
+        raise LogReadError(f"{p}: no such file")
+    suffix = p.suffix.lower()
+    if fast and suffix == ".blf":
+        return _read_blf(p)
+    if fast and suffix == ".log":
+        return _read_candump(p)
+    return _read_python_can(p)
+
+
+# ---------------------------------------------------------------- python-can
+def _read_python_can(p: Path) -> ReadResult:
+    import can
+
+    problems: list = []
+    msgs = []
+    try:
+        reader = can.LogReader(str(p))
+    except Exception as exc:  # unknown suffix or unreadable header
+        raise LogReadError(f"{p}: python-can cannot open it: {exc}") from None
+    try:
+        for m in reader:
+            msgs.append(m)
+    except Exception as exc:
+        problems.append(ReadProblem(f"after frame {len(msgs)}",
+                                    f"reading stopped: {type(exc).__name__}: {exc}"))
+    finally:
+        try:
+            reader.stop()
+        except Exception:
+            pass
+    return ReadResult(from_messages(msgs), str(p), p.suffix.lower().lstrip("."), "python-can", problems)
+
+
+# ---------------------------------------------------------------- helpers
+def _rows(buf: np.ndarray, offs: np.ndarray, width: int) -> np.ndarray:
+    """[len(offs), width] copy of buf[offs[i] : offs[i] + width] (offsets checked by caller)."""
+    if len(offs) == 0:
+        return np.zeros((0, width), np.uint8)
+    return sliding_window_view(buf, width)[offs]
+
+
+def _uint(buf: np.ndarray, offs: np.ndarray, nbytes: int) -> np.ndarray:
+    """Little-endian unsigned integers of ``nbytes`` at ``offs`` (as uint64)."""
+    r = _rows(buf, offs, nbytes).astype(np.uint64)
+    out = r[:, 0].copy()
+    for k in range(1, nbytes):
+        out |= r[:, k] << np.uint64(8 * k)
+    return out
+
+
+def _systemtime_to_unix(st: tuple) -> float:
+    year, month, _dow, day, hour, minute, second, ms = st
+    try:
+        return datetime.datetime(year, month, day, hour, minute, second, ms * 1000,
+                                 tzinfo=datetime.timezone.utc).timestamp()
+    except ValueError:
+        return 0.0
+
+
+# ---------------------------------------------------------------- BLF
+_LOBJ = b"LOBJ"
+BLF_CAN_MESSAGE, BLF_LOG_CONTAINER, BLF_CAN_ERROR_EXT = 1, 10, 73
+BLF_CAN_MESSAGE2, BLF_CAN_FD_MESSAGE, BLF_CAN_FD_MESSAGE_64 = 86, 100, 101
+_DLC2LEN = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64], np.uint8)
+
+
+def _inflate(blob: bytes) -> tuple[bytes, str | None]:
+    """Decompress a zlib stream, salvaging the output before any damage."""
+    d = zlib.decompressobj()
+    out = []
+    step = 1 << 16
+    try:
+        for i in range(0, len(blob), step):
+            out.append(d.decompress(blob[i:i + step]))
+        out.append(d.flush())
+    except zlib.error as exc:
+        return b"".join(out), f"zlib data damaged ({exc})"
+    if not d.eof:
+        return b"".join(out), "compressed data ends early (file truncated)"
+    return b"".join(out), None
+
+
+def _read_blf(p: Path) -> ReadResult:
+    raw = p.read_bytes()
+    problems: list = []
+    if len(raw) < 72 or raw[:4] != b"LOGG":
+        raise LogReadError(f"{p}: not a BLF file (no 'LOGG' signature at byte 0)")
+    header_size = int.from_bytes(raw[4:8], "little")
+    start_s = _systemtime_to_unix(tuple(int.from_bytes(raw[40 + 2 * k: 42 + 2 * k], "little")
+                                        for k in range(8)))
+    # Top level: walk the containers (a few hundred per million frames).
+    chunks: list[bytes] = []
+    chunk_u0: list[int] = []  # uncompressed offset of each chunk
+    chunk_f0: list[int] = []  # file offset of the container holding it
+    u = 0
+    pos = header_size
+    n = len(raw)
+    while pos + 16 <= n:
+        if raw[pos:pos + 4] != _LOBJ:
+            nxt = raw.find(_LOBJ, pos + 1)
+            problems.append(ReadProblem(
+                f"byte {pos}", "no object header where one was expected"
+                + (f"; skipped {nxt - pos} bytes to the next one" if nxt > 0 else "; reading stopped")))
+            if nxt < 0:
+                break
+            pos = nxt
+            continue
+        obj_size = int.from_bytes(raw[pos + 8:pos + 12], "little")
+        obj_type = int.from_bytes(raw[pos + 12:pos + 16], "little")
+        end = pos + obj_size
+        if obj_size < 16:
+            problems.append(ReadProblem(f"byte {pos}", f"object size {obj_size} is impossible; reading stopped"))
+            break
+        truncated = end > n
+        if obj_type == BLF_LOG_CONTAINER:
+            method = int.from_bytes(raw[pos + 16:pos + 18], "little")
+            body = raw[pos + 32:min(end, n)]
+            if method == 0:
+                data, err = body, None
+            elif method == 2:
+                data, err = _inflate(body)
+            else:
+                data, err = b"", f"unknown compression method {method}; container skipped"
+            if truncated:
+                err = f"container of {obj_size} bytes cut off by the end of the file at byte {n}"
+            if err:
+                problems.append(ReadProblem(f"byte {pos}", err))
+            if data:
+                chunks.append(data)
+                chunk_u0.append(u)
+                chunk_f0.append(pos)
+                u += len(data)
+        if truncated:
+            break
+        pos = end
+        # padding after an object: find the next signature within 8 bytes
+        if pos < n and raw[pos:pos + 4] != _LOBJ:
+            k = raw.find(_LOBJ, pos, pos + 8)
+            pos = k if k >= 0 else pos + (obj_size % 4)
+    stream = b"".join(chunks)
+    del chunks
+    table, stream_problems = _parse_blf_objects(stream, start_s)
+    for off, reason in stream_problems:
+        k = int(np.searchsorted(np.asarray(chunk_u0), off, side="right") - 1) if chunk_u0 else 0
+        problems.append(ReadProblem(
+            f"byte {off} of the object stream (container at file byte {chunk_f0[k] if chunk_f0 else '?'})",
+            reason))
+    return ReadResult(table, str(p), "blf", "numpy", problems)
+
+
+def _parse_blf_objects(stream: bytes, start_s: float) -> tuple[FrameTable, list]:
+    problems: list = []
+    b = np.frombuffer(stream, np.uint8)
+    n = len(b)
+    if n < 32:
+        if n:
+            problems.append((0, f"{n} bytes of object data too short for an object"))
+        return FrameTable.empty(), problems
+    # Candidate object starts: the 4-byte signature anywhere.
+    m = b[:-3] == 0x4C
+    cand = np.flatnonzero(m)
+    cand = cand[(b[cand + 1] == 0x4F) & (b[cand + 2] == 0x42) & (b[cand + 3] == 0x4A)]
+    cand = cand[cand + 32 <= n]
+    hsize = _uint(b, cand + 4, 2).astype(np.int64)
+    hver = _uint(b, cand + 6, 2).astype(np.int64)
+    osize = _uint(b, cand + 8, 4).astype(np.int64)
+    sane = ((hver == 1) | (hver == 2)) & (hsize >= 16) & (osize >= hsize) & (osize < (1 << 20))
+    cand, hsize, hver, osize = cand[sane], hsize[sane], hver[sane], osize[sane]
+    # Drop candidates lying inside an earlier object (signature bytes in a payload).
+    if len(cand):
+        reach = np.maximum.accumulate(cand + osize)
+        inside = np.zeros(len(cand), bool)
+        inside[1:] = cand[1:] < reach[:-1]
+        if inside.any():
+            # a chain from the first object decides; payload matches are rare
+            keep = _walk_chain(cand, osize)
+            cand, hsize, hver, osize = cand[keep], hsize[keep], hver[keep], osize[keep]
+    # Report gaps (damage) and an object cut off at the end.
+    if len(cand):
+        if cand[0] > 7:
+            problems.append((0, f"{int(cand[0])} bytes before the first object skipped"))
+        ends = cand + osize
+        gap = cand[1:] - ends[:-1]
+        for i in np.flatnonzero((gap > 7) | (gap < 0))[:50]:
+            problems.append((int(ends[i]), f"damaged object data: {int(gap[i])} bytes skipped to the next object header"))
+        last_end = int(ends[-1])
+        if last_end > n:
+            problems.append((int(cand[-1]), f"last object needs {last_end - int(cand[-1])} bytes, "
+                                            f"{n - int(cand[-1])} left (file truncated); it is dropped"))
+            cand, hsize, hver, osize = cand[:-1], hsize[:-1], hver[:-1], osize[:-1]
+    else:
+        problems.append((0, "no object header found in the object data"))
+        return FrameTable.empty(), problems
+
+    otype = _uint(b, cand + 12, 4).astype(np.int64)
+    tflags = _uint(b, cand + 16, 4)
+    ticks = _uint(b, cand + 24, 8).astype(np.float64)
+    t_s = np.where(tflags == 1, ticks / 1e5, ticks / 1e9) + start_s
+    body = cand + np.where(hver == 1, 32, 40)
+    nobj = len(cand)
+    width = 8
+    is_fd_obj = (otype == BLF_CAN_FD_MESSAGE) | (otype == BLF_CAN_FD_MESSAGE_64)
+    if is_fd_obj.any():
+        width = 64
+    arb = np.zeros(nobj, np.uint32)
+    flags = np.zeros(nobj, np.uint8)
+    length = np.zeros(nobj, np.uint8)
+    chan = np.zeros(nobj, np.int64)
+    data = np.zeros((nobj, width), np.uint8)
+    keep = np.zeros(nobj, bool)
+
+    def fits(sel, need):
+        ok = body[sel] + need <= cand[sel] + osize[sel]
+        if not ok.all():
+            for i in sel[~ok][:5]:
+                problems.append((int(cand[i]), f"object type {int(otype[i])} too short for its fields; dropped"))
+        return sel[ok]
+
+    # CAN_MESSAGE, CAN_MESSAGE2
+    sel = fits(np.flatnonzero((otype == BLF_CAN_MESSAGE) | (otype == BLF_CAN_MESSAGE2)), 16)
+    if len(sel):
+        o = body[sel]
+        chan[sel] = _uint(b, o, 2).astype(np.int64) - 1
+        f = b[o + 2]
+        dlc = b[o + 3]
+        cid = _uint(b, o + 4, 4)
+        arb[sel] = (cid & np.uint64(0x1FFFFFFF)).astype(np.uint32)
+        flags[sel] = (np.where(cid & np.uint64(0x80000000), FLAG_EXT, 0) | np.where(f & 0x80, FLAG_RTR, 0)
+                      | np.where(f & 0x01, FLAG_TX, 0)).astype(np.uint8)
+        length[sel] = np.minimum(dlc, 8)
+        d = _rows(b, o + 8, 8)
+        data[sel, :8] = d * (np.arange(8) < length[sel, None])
+        keep[sel] = True
+    # CAN_ERROR_EXT
+    sel = fits(np.flatnonzero(otype == BLF_CAN_ERROR_EXT), 32)
+    if len(sel):
+        o = body[sel]
+        chan[sel] = _uint(b, o, 2).astype(np.int64) - 1
+        dlc = b[o + 10]
+        cid = _uint(b, o + 16, 4)
+        arb[sel] = (cid & np.uint64(0x1FFFFFFF)).astype(np.uint32)
+        flags[sel] = (FLAG_ERR | np.where(cid & np.uint64(0x80000000), FLAG_EXT, 0)).astype(np.uint8)
+        length[sel] = np.minimum(dlc, 8)
+        data[sel, :8] = _rows(b, o + 24, 8) * (np.arange(8) < length[sel, None])
+        keep[sel] = True
+    # CAN_FD_MESSAGE
+    sel = fits(np.flatnonzero(otype == BLF_CAN_FD_MESSAGE), 84)
+    if len(sel):
+        o = body[sel]
+        chan[sel] = _uint(b, o, 2).astype(np.int64) - 1
+        f = b[o + 2]
+        cid = _uint(b, o + 4, 4)
+        fdf = b[o + 13]
+        valid = np.minimum(b[o + 14], 64)
+        arb[sel] = (cid & np.uint64(0x1FFFFFFF)).astype(np.uint32)
+        flags[sel] = (np.where(cid & np.uint64(0x80000000), FLAG_EXT, 0) | np.where(f & 0x80, FLAG_RTR, 0)
+                      | np.where(f & 0x01, FLAG_TX, 0) | np.where(fdf & 1, FLAG_FD, 0)
+                      | np.where(fdf & 2, FLAG_BRS, 0) | np.where(fdf & 4, FLAG_ESI, 0)).astype(np.uint8)
+        length[sel] = valid
+        data[sel, :64] = _rows(b, o + 20, 64) * (np.arange(64) < valid[:, None])
+        keep[sel] = True
+    # CAN_FD_MESSAGE_64
+    sel = fits(np.flatnonzero(otype == BLF_CAN_FD_MESSAGE_64), 40)
+    if len(sel):
+        o = body[sel]
+        chan[sel] = b[o].astype(np.int64) - 1
+        valid = b[o + 2].astype(np.int64)
+        cid = _uint(b, o + 4, 4)
+        fdf = _uint(b, o + 12, 4)
+        direction = b[o + 34]
+        ext_off = b[o + 35].astype(np.int64)
+        room = np.where(ext_off > 0, ext_off, osize[sel]) - hsize[sel] - 40
+        avail = np.clip(np.minimum(valid, room), 0, 64)
+        valid = np.minimum(valid, 64)
+        arb[sel] = (cid & np.uint64(0x1FFFFFFF)).astype(np.uint32)
+        flags[sel] = (np.where(cid & np.uint64(0x80000000), FLAG_EXT, 0)
+                      | np.where(fdf & np.uint64(0x10), FLAG_RTR, 0) | np.where(direction != 0, FLAG_TX, 0)
+                      | np.where(fdf & np.uint64(0x1000), FLAG_FD, 0) | np.where(fdf & np.uint64(0x2000), FLAG_BRS, 0)
+                      | np.where(fdf & np.uint64(0x4000), FLAG_ESI, 0)).astype(np.uint8)
+        length[sel] = valid
+        safe = np.minimum(o + 40, n - 64) if n >= 64 else o
+        d = _rows(b, safe, min(64, n)) if n >= 64 else np.zeros((len(sel), 64), np.uint8)
+        shift = (o + 40) - safe  # only non-zero within the last 64 bytes of the stream
+        if shift.any():
+            for j in np.flatnonzero(shift):
+                seg = b[o[j] + 40: o[j] + 40 + int(avail[j])]
+                d[j] = 0
+                d[j, :len(seg)] = seg
+        data[sel, :64] = d * (np.arange(64) < avail[:, None])
+        keep[sel] = True
+
+    rows = np.flatnonzero(keep)
+    channel_ids = chan[rows]
+    uniq = np.unique(channel_ids)
+    remap = {int(c): k for k, c in enumerate(uniq)}
+    ch_idx = np.searchsorted(uniq, channel_ids).astype(np.int16)
+    table = FrameTable(t_s[rows], arb[rows], flags[rows], length[rows], data[rows], ch_idx,
+                       [int(c) for c in remap])
+    return table, problems
+
+
+def _walk_chain(cand: np.ndarray, osize: np.ndarray) -> np.ndarray:
+    """Indices of the candidates reached by following object sizes from the first;
+    after a break the next candidate past the damage starts a new chain."""
+    keep = []
+    i = 0
+    ncand = len(cand)
+    while i < ncand:
+        keep.append(i)
+        nxt = cand[i] + osize[i]
+        j = int(np.searchsorted(cand, nxt, side="left"))
+        i = j
+    return np.asarray(keep, np.int64)
+
+
+# ---------------------------------------------------------------- candump -L
+_HEX = np.full(256, -1, np.int16)
+for _c in b"0123456789":
+    _HEX[_c] = _c - 48
+for _c in b"abcdef":
+    _HEX[_c] = _c - 87
+for _c in b"ABCDEF":
+    _HEX[_c] = _c - 55
+CAN_ERR_FLAG, CAN_ERR_BUSERROR = 0x20000000, 0x00000080
+
+
+def _first_at_or_after(positions: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Per line, the first position in ``positions`` in [start, end), else -1."""
+    k = np.searchsorted(positions, start, side="left")
+    k = np.minimum(k, len(positions) - 1) if len(positions) else k
+    if not len(positions):
+        return np.full(len(start), -1, np.int64)
+    p = positions[k]
+    return np.where((p >= start) & (p < end), p, -1)
+
+
+def _read_candump(p: Path) -> ReadResult:
+    raw = p.read_bytes()
+    b = np.frombuffer(raw, np.uint8)
+    n = len(b)
+    problems: list = []
+    if n == 0:
+        return ReadResult(FrameTable.empty(), str(p), "log", "numpy", [])
+    nl = np.flatnonzero(b == 10)
+    starts = np.concatenate([[0], nl + 1]).astype(np.int64)
+    ends = np.concatenate([nl, [n]]).astype(np.int64)
+    if starts[-1] >= n:  # file ends with a newline
+        starts, ends = starts[:-1], ends[:-1]
+        last_complete = True
+    else:
+        last_complete = False
+    # strip trailing CR / spaces
+    ends = ends.copy()
+    for _ in range(2):
+        trim = (ends > starts) & np.isin(b[np.maximum(ends - 1, 0)], (13, 32, 9))
+        ends[trim] -= 1
+    nlines = len(starts)
+    ok = (ends - starts >= 9) & (b[starts] == ord("("))
+    # direction suffix " R" / " T"
+    e1 = np.maximum(ends - 1, 0)
+    e2 = np.maximum(ends - 2, 0)
+    has_dir = ok & (b[e2] == 32) & np.isin(b[e1], (ord("R"), ord("r"), ord("T"), ord("t")))
+    is_tx = has_dir & np.isin(b[e1], (ord("T"), ord("t")))
+    body_end = np.where(has_dir, ends - 2, ends)
+    close = _first_at_or_after(np.flatnonzero(b == ord(")")), starts, body_end)
+    ok &= close > 0
+    ok &= b[np.where(ok, close + 1, 0)] == 32
+    dot = _first_at_or_after(np.flatnonzero(b == ord(".")), starts, np.where(ok, close, starts))
+    ok &= dot > starts + 1
+    spaces = np.flatnonzero(b == 32)
+    sp2 = _first_at_or_after(spaces, close + 2, body_end)
+    ok &= sp2 > close + 2
+    hashes = np.flatnonzero(b == ord("#"))
+    h = _first_at_or_after(hashes, sp2 + 1, body_end)
+    ok &= h > sp2 + 1
+    fd = ok & (h + 1 < body_end) & (b[np.minimum(h + 1, n - 1)] == ord("#"))
+    d0 = np.where(fd, h + 3, h + 1)
+    ok &= d0 <= body_end
+    # the data must be hex pairs, no remote frames or odd text (those go the slow way)
+    dlen = body_end - d0
+    ok &= (dlen % 2 == 0) & (dlen <= 128)
+    ok &= ~((dlen > 0) & np.isin(b[np.minimum(d0, n - 1)], (ord("R"), ord("r"))) & ~fd)
+    fast = np.flatnonzero(ok)
+
+    t_s = np.zeros(nlines, np.float64)
+    arb = np.zeros(nlines, np.uint32)
+    flags = np.zeros(nlines, np.uint8)
+    length = np.zeros(nlines, np.uint8)
+    width = 64 if fd.any() else 8
+    data = np.zeros((nlines, max(width, 8)), np.uint8)
+    chan_tok = np.zeros(nlines, np.int64)
+    valid = np.zeros(nlines, bool)
+    bad = np.zeros(nlines, bool)
+    channel_names: list = []
+
+    # timestamps, grouped by (integer digits, fraction digits)
+    idig = (dot - starts - 1)[fast]
+    fdig = (close - dot - 1)[fast]
+    good = np.ones(len(fast), bool)
+    for (wi, wf) in set(zip(idig.tolist(), fdig.tolist())) if len(fast) else ():
+        g = np.flatnonzero((idig == wi) & (fdig == wf))
+        rows = fast[g]
+        chars = _rows(b, starts[rows] + 1, wi + 1 + wf).astype(np.int64) - 48
+        digits = np.delete(chars, wi, axis=1)
+        dig_ok = ((digits >= 0) & (digits <= 9)).all(axis=1) & (wi + wf <= 18)
+        pow10 = 10 ** np.arange(wi + wf - 1, -1, -1, dtype=np.int64)
+        value = (digits * pow10).sum(axis=1) if wi + wf <= 18 else np.zeros(len(rows), np.int64)
+        t_s[rows] = value / float(10 ** wf)
+        good[g] &= dig_ok
+    # ids, grouped by hex width
+    idw = (h - sp2 - 1)[fast]
+    for w in set(idw.tolist()):
+        g = np.flatnonzero(idw == w)
+        rows = fast[g]
+        nib = _HEX[_rows(b, sp2[rows] + 1, w)].astype(np.int64)
+        nib_ok = (nib >= 0).all(axis=1) & (w <= 8)
+        val = np.zeros(len(rows), np.int64)
+        for k in range(w):
+            val = (val << 4) | np.maximum(nib[:, k], 0)
+        arb[rows] = (val & 0x1FFFFFFF).astype(np.uint32)
+        flags[rows] |= np.uint8(FLAG_EXT) if w > 3 else np.uint8(0)
+        err = (val & CAN_ERR_FLAG) != 0
+        good[g] &= nib_ok & ~err  # error frames: slow path
+    # FD flag nibble
+    fdr = fast[fd[fast]]
+    if len(fdr):
+        fl = _HEX[b[h[fdr] + 2]]
+        flags[fdr] |= (FLAG_FD | np.where(fl & 1, FLAG_BRS, 0) | np.where(fl & 2, FLAG_ESI, 0)).astype(np.uint8)
+        good[np.flatnonzero(fd[fast])] &= (fl >= 0) & (fl <= 9)
+    flags[fast[is_tx[fast]]] |= np.uint8(FLAG_TX)
+    # data, grouped by byte count
+    nb = (dlen // 2)[fast]
+    for w in set(nb.tolist()):
+        g = np.flatnonzero(nb == w)
+        rows = fast[g]
+        length[rows] = w
+        if w == 0:
+            continue
+        nib = _HEX[_rows(b, d0[rows], 2 * w)]
+        good[g] &= (nib >= 0).all(axis=1)
+        nib = np.maximum(nib, 0).astype(np.uint8)
+        data[rows, :w] = (nib[:, 0::2] << 4) | nib[:, 1::2]
+    # channels, grouped by token width
+    cw = (sp2 - close - 2)[fast]
+    for w in set(cw.tolist()):
+        g = np.flatnonzero(cw == w)
+        rows = fast[g]
+        toks, inv = np.unique(_rows(b, close[rows] + 2, w), axis=0, return_inverse=True)
+        names = [bytes(t).decode("ascii", "replace") for t in toks]
+        ids = []
+        for nm in names:
+            key = int(nm) if nm.isdigit() else nm
+            if key not in channel_names:
+                channel_names.append(key)
+            ids.append(channel_names.index(key))
+        chan_tok[rows] = np.asarray(ids, np.int64)[np.asarray(inv).ravel()]
+    valid[fast[good]] = True
+
+    # slow path: every other non-empty line
+    slow = np.flatnonzero(~valid & (ends > starts))
+    if len(slow) > 0:
+        for i in slow.tolist():
+            line = raw[starts[i]:ends[i]].decode("ascii", "replace")
+            if not line.strip():
+                continue
+            where = f"line {i + 1} (byte {int(starts[i])})"
+            try:
+                msg = _parse_candump_line(line)
+            except ValueError as exc:
+                if i == nlines - 1 and not last_complete:
+                    problems.append(ReadProblem(where, f"incomplete last line (file truncated?): {exc}; dropped"))
+                else:
+                    problems.append(ReadProblem(where, f"malformed line dropped: {exc}"))
+                bad[i] = True
+                continue
+            ts, cid, fl, payload, chn = msg
+            t_s[i], arb[i], flags[i] = ts, cid, fl
+            length[i] = len(payload)
+            if len(payload) > data.shape[1]:
+                data = np.pad(data, ((0, 0), (0, 64 - data.shape[1])))
+            data[i, :len(payload)] = np.frombuffer(payload, np.uint8)
+            if chn not in channel_names:
+                channel_names.append(chn)
+            chan_tok[i] = channel_names.index(chn)
+            valid[i] = True
+    if not last_complete and valid[-1] and nlines:
+        # a last line without newline parsed cleanly: keep it, but say so
+        problems.append(ReadProblem(f"line {nlines} (byte {int(starts[-1])})",
+                                    "file does not end with a newline (truncated?); last line kept"))
+    rows = np.flatnonzero(valid)
+    table = FrameTable(t_s[rows], arb[rows], flags[rows], length[rows], data[rows],
+                       chan_tok[rows].astype(np.int16), channel_names)
+    return ReadResult(table, str(p), "log", "numpy", problems)
+
+
+def _parse_candump_line(line: str) -> tuple[float, int, int, bytes, object]:
+    """One candump -L line -> (t_s, id, flags, data, channel); ValueError says why not."""
+    parts = line.split()
+    fl = 0
+    if len(parts) == 4 and parts[3].lower() in ("r", "t"):
+        if parts[3].lower() == "t":
+            fl |= FLAG_TX
+        parts = parts[:3]
+    if len(parts) != 3:
+        raise ValueError(f"expected '(time) channel id#data', got {len(parts)} fields")
+    ts, chn, frame = parts
+    if not (ts.startswith("(") and ts.endswith(")")):
+        raise ValueError("timestamp not in parentheses")
+    t = float(ts[1:-1])
+    if "#" not in frame:
+        raise ValueError("no '#' between id and data")
+    sid, dat = frame.split("#", 1)
+    cid = int(sid, 16)
+    if len(sid) > 3:
+        fl |= FLAG_EXT
+    if dat.startswith("#"):
+        if len(dat) < 2:
+            raise ValueError("FD frame without flags nibble")
+        f = int(dat[1], 16)
+        fl |= FLAG_FD | (FLAG_BRS if f & 1 else 0) | (FLAG_ESI if f & 2 else 0)
+        dat = dat[2:]
+    payload = b""
+    if dat[:1] in ("R", "r") and not fl & FLAG_FD:
+        fl |= FLAG_RTR
+    else:
+        if len(dat) % 2:
+            raise ValueError(f"odd number of hex digits in data '{dat}'")
+        payload = bytes.fromhex(dat)
+        if len(payload) > 64:
+            raise ValueError(f"{len(payload)} data bytes (at most 64)")
+    if cid & CAN_ERR_FLAG and cid & CAN_ERR_BUSERROR:
+        fl = FLAG_ERR | (fl & FLAG_TX)
+        cid, payload = 0, b""
+        fl &= ~FLAG_EXT
+    return t, cid & 0x1FFFFFFF, fl, payload, (int(chn) if chn.isdigit() else chn)
+
+
+def read_many(paths) -> FrameTable:
+    return concat([read_log(p).frames for p in paths])

@@ -1,0 +1,152 @@
+"""Synthetic robot CAN logs with known faults, for tests, benchmarks and demos.
+
+``synth_robot(...)`` lays out what a bus carries for a robot of ``joints``
+drives in lockstep: every cycle a Sync, the acceleration-reference groups and
+each drive's feedback, answered in node order after a fixed latency; each
+drive's Heartbeat every ``heartbeat_s``. Frames are packed through the DBC
+(decode.encode_rows) and the E2E CRC through inspect.e2e_crc8, and faults are
+injected at known places so tests can assert the inspector finds exactly them:
+  drop_feedback   [(node, cycle)]   the node's feedback for that Sync is missing
+  late_feedback   [(node, cycle, extra_s)]  answered extra_s later
+  crc_errors      [(group, cycle)]  reference frame with a wrong CRC byte
+  skip_refs       [(group, cycle)]  reference frame not sent (counter skips)
+  fault_at        (node, t_s)       drive goes Enabled -> Fault with FltWatchdog and one watchdog trip
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .decode import FastDecoder, encode_rows
+from .frames import FLAG_BRS, FLAG_FD, FrameTable
+from .inspect import e2e_crc8
+
+
+@dataclass
+class SynthSpec:
+    joints: int = 12
+    duration_s: float = 1.0
+    period_s: float = 1e-3
+    fd: bool = False
+    t0_s: float = 1_765_000_000.0
+    first_answer_s: float = 150e-6
+    answer_step_s: float = 60e-6
+    heartbeat_s: float = 0.1
+    jitter_s: float = 5e-6
+    seed: int = 7
+    drop_feedback: list = field(default_factory=list)
+    late_feedback: list = field(default_factory=list)
+    crc_errors: list = field(default_factory=list)
+    skip_refs: list = field(default_factory=list)
+    fault_at: tuple | None = None
+
+
+def synth_robot(spec: SynthSpec, decoder: FastDecoder | None = None) -> FrameTable:
+    dec = decoder or FastDecoder.from_files()
+    rng = np.random.default_rng(spec.seed)
+    ncyc = int(round(spec.duration_s / spec.period_s))
+    cyc = np.arange(ncyc)
+    t_sync = spec.t0_s + cyc * spec.period_s + np.round(rng.uniform(0, spec.jitter_s, ncyc), 6)
+    parts = []  # (t, id, flags, data[n, w])
+
+    def add(t, ids, data, flags):
+        parts.append((np.asarray(t, np.float64), np.broadcast_to(np.asarray(ids, np.uint32), (len(t),)),
+                      np.full(len(t), flags, np.uint8), data))
+
+    fd_flags = FLAG_FD | FLAG_BRS if spec.fd else 0
+    sync = dec.by_name["Sync"]
+    add(t_sync, sync.frame_id,
+        encode_rows(sync, {"SyncCounter": cyc % 65536,
+                           "HostTime": np.round((t_sync - spec.t0_s) * 1e6) % 2**32}, ncyc), fd_flags)
+    # references: 3 slots per classic group, 15 per FD group
+    ref = dec.by_name["AccRefFd32" if spec.fd else "AccRefC8"]
+    nslots = len([s for s in ref.signals if s.name.startswith("AccRef")])
+    ngroups = -(-spec.joints // nslots)
+    for g in range(ngroups):
+        keep = np.ones(ncyc, bool)
+        for (gg, c) in spec.skip_refs:
+            if gg == g and c < ncyc:
+                keep[c] = False
+        cc = cyc[keep]
+        vals = {"E2eCounter": cc % 15}
+        for k in range(nslots):
+            j = g * nslots + k
+            vals[f"AccRef{k}"] = (np.round(50 * np.sin(2 * np.pi * (cc * spec.period_s) * (0.5 + 0.1 * j)), 2)
+                                  if j < spec.joints else 0.0)
+        data = encode_rows(ref, vals, len(cc))
+        fid = ref.frame_id | g
+        ids = np.full(len(cc), fid, np.uint32)
+        data[:, 0] = e2e_crc8(ids, data, np.full(len(cc), ref.length, np.uint8))
+        for (gg, c) in spec.crc_errors:
+            if gg == g:
+                hit = np.flatnonzero(cc == c)
+                data[hit, 0] ^= 0x5A
+        add(t_sync[keep] + 20e-6 + g * 15e-6, fid, data, fd_flags)
+    # feedback
+    fb_msgs = ["FbFd"] if spec.fd else ["FbMotion", "FbTorque"]
+    for node in range(spec.joints):
+        keep = np.ones(ncyc, bool)
+        extra = np.zeros(ncyc)
+        for (nn, c) in spec.drop_feedback:
+            if nn == node and c < ncyc:
+                keep[c] = False
+        for (nn, c, ex) in spec.late_feedback:
+            if nn == node and c < ncyc:
+                extra[c] = ex
+        cc = cyc[keep]
+        tt = (t_sync[keep] + spec.first_answer_s + node * spec.answer_step_s * len(fb_msgs)
+              + np.round(rng.uniform(0, spec.jitter_s, len(cc)), 6) + extra[keep])
+        ph = 2 * np.pi * cc * spec.period_s * (0.5 + 0.1 * node)
+        vals = {
+            "PosCounts": np.round(20000 * np.sin(ph)).astype(np.int64) + node * 1000,
+            "MotorVel": np.round(2.0 * np.cos(ph), 4), "SyncEcho": cc % 256, "SyncEchoT": cc % 256,
+            "MotorTauDis": np.round(0.3 * np.sin(2 * ph), 4), "MotorTauReac": np.round(0.1 * np.sin(3 * ph), 4),
+            "CurRef": np.round(1.5 * np.sin(ph), 3), "StEnabled": 1, "StRefFresh": 1,
+        }
+        if spec.fault_at and spec.fault_at[0] == node:
+            f = (t_sync[keep] >= spec.fault_at[1]).astype(np.int64)
+            vals["StFault"] = f
+            vals["StEnabled"] = 1 - f
+        for k, name in enumerate(fb_msgs):
+            plan = dec.by_name[name]
+            add(tt + k * spec.answer_step_s, plan.frame_id | node, encode_rows(plan, vals, len(cc)), fd_flags)
+    # heartbeats (classic frames, 10 Hz), offset per node so they do not pile up
+    hb = dec.by_name["Heartbeat"]
+    nhb = int(spec.duration_s / spec.heartbeat_s)
+    for node in range(spec.joints):
+        th = spec.t0_s + np.arange(nhb) * spec.heartbeat_s + 0.0005 + node * 1e-5 + spec.period_s * 0.9
+        state = np.full(nhb, 2)
+        flt = np.zeros(nhb, np.int64)
+        wd = np.zeros(nhb, np.int64)
+        if spec.fault_at and spec.fault_at[0] == node:
+            after = th >= spec.fault_at[1]
+            state[after] = 3
+            flt[after] = 1
+            wd[after] = 1
+        add(th, hb.frame_id | node, encode_rows(hb, {"DriveState": state, "FltWatchdog": flt, "CntWatchdog": wd,
+                                                     "HbSeq": np.arange(nhb) % 16}, nhb), 0)
+    t = np.concatenate([p[0] for p in parts])
+    order = np.argsort(t, kind="stable")
+    width = 64 if spec.fd else 8
+    data = np.zeros((len(t), width), np.uint8)
+    row = 0
+    lens = []
+    for p in parts:
+        n, w = p[3].shape
+        data[row:row + n, :w] = p[3]
+        lens.append(np.full(n, w, np.uint8))
+        row += n
+    return FrameTable(np.round(t[order], 6), np.concatenate([p[1] for p in parts])[order],
+                      np.concatenate([p[2] for p in parts])[order], np.concatenate(lens)[order],
+                      data[order], np.zeros(len(t), np.int16), [0])
+
+
+def write_log(table: FrameTable, path: str) -> None:
+    """Write through python-can's writer for the suffix (BLF, .log, ASC, CSV, TRC ...)."""
+    import can
+
+    with can.Logger(str(path)) as w:
+        for m in table.messages():
+            w.on_message_received(m)
