@@ -27,8 +27,8 @@ BUILD_ALL :=        # artefacts needed before the Python tests run
 BENCH_TARGETS :=    # phony targets run by `make bench`
 CHECK_TARGETS :=    # freshness and lint checks run by `make test`
 APT_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi \
-  qemu-system-arm stm32flash clang llvm libclang-rt-14-dev socat can-utils valgrind
-APT_PROBES := arm-none-eabi-gcc qemu-system-arm stm32flash clang socat valgrind
+  qemu-system-arm stm32flash clang llvm libclang-rt-14-dev socat can-utils valgrind cppcheck
+APT_PROBES := arm-none-eabi-gcc qemu-system-arm stm32flash clang socat valgrind cppcheck
 
 include protocol/protocol.mk
 -include firmware/firmware.mk
@@ -36,6 +36,7 @@ include protocol/protocol.mk
 -include hil_sim/hil_sim.mk
 -include host/host.mk
 -include host/acceldrive/tools/tools.mk
+-include host/acceldrive/gait/gait.mk
 -include tests/tests.mk
 
 .PHONY: help setup deps venv demo test bench c-tests py-tests clean

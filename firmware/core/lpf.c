@@ -3,12 +3,12 @@
 
 #include <math.h>
 
-void lpf_configure(lpf_table_t *t, float cutoff_rad_s, float dt_s)
+void lpf_configure(lpf_table_t *t, float cutoff_rad_s, float step_s)
 {
     float step = 1.0f;
-    for (int k = 0; k < 3; k++) {
+    for (int k = 0; k < 4; k++) {
         for (int j = 0; j < 16; j++) {
-            t->decay[k][j] = expf(-cutoff_rad_s * dt_s * step * (float)j);
+            t->decay[k][j] = expf(-cutoff_rad_s * step_s * step * (float)j);
         }
         step *= 16.0f;
     }

@@ -5,6 +5,8 @@
 
 #define VEL_TWO_PI_F 6.28318530718f
 
+_Static_assert((VEL_ALT_LEN & (VEL_ALT_LEN - 1u)) == 0u && VEL_ALT_LEN >= 2u, "VEL_ALT_LEN must be a power of two");
+
 uint32_t vel_n_opt(uint32_t counts_per_rev, float dt_s, float max_acc_rad_s2)
 {
     if (counts_per_rev == 0u || !(dt_s > 0.0f) || !(max_acc_rad_s2 > 0.0f)) {
@@ -27,6 +29,9 @@ int vel_configure(vel_config_t *cfg)
     uint32_t n = cfg->window_samples;
     if ((cfg->method == VEL_METHOD_M || cfg->method == VEL_METHOD_MT) && (n < 1u || n > VEL_RING_LEN)) {
         return -1;
+    }
+    if (cfg->s_min_window < 1u) {
+        cfg->s_min_window = 1u;
     }
     if (cfg->max_acc_rad_s2 > 0.0f) {
         cfg->n_opt = vel_n_opt(cfg->counts_per_rev, cfg->dt_s, cfg->max_acc_rad_s2);
@@ -68,11 +73,20 @@ void vel_reset(vel_state_t *st)
     st->last_sign = 0;
     st->undo_valid = false;
     st->undo_last_sign = 0;
-    st->undo_sync_sum = 0;
-    st->undo_sync_len = 0u;
     st->undo_vel_rad_s = 0.0f;
     st->undo_window = 0u;
     st->undo_upd_at = 0u;
+    st->cum = 0u;
+    for (uint32_t k = 0u; k < VEL_ALT_LEN; k++) {
+        st->alt_n[k] = 0u;
+        st->alt_c[k] = 0u;
+    }
+    st->alt_head = 0u;
+    st->alt_tail = 0u;
+    st->alt_len = 1u; /* the reset is the first window start */
+    st->undo_n = 0u;
+    st->undo_ring_pos = 0u;
+    st->undo_dev = 0;
     st->vel_rad_s = 0.0f;
     st->window = 0u;
     st->upd_at = 0u;
@@ -106,6 +120,7 @@ bool vel_update(const vel_config_t *cfg, vel_state_t *st, int32_t me_counts)
     st->n++;
     /* ring window over the last ring_n samples (M method, compulsory measurement) */
     uint32_t head = st->ring_head;
+    const uint32_t pos = head;
     st->ring_sum += me - st->ring[head];
     st->ring[head] = (int16_t)me;
     head++;
@@ -119,11 +134,14 @@ bool vel_update(const vel_config_t *cfg, vel_state_t *st, int32_t me_counts)
         return true;
     }
 
-    st->sync_sum += me;
-    st->sync_len++;
     bool updated = false;
+    if (cfg->method != VEL_METHOD_S) {
+        st->sync_sum += me;
+        st->sync_len++;
+    }
 
     if (cfg->method == VEL_METHOD_S) {
+        st->cum += (uint32_t)me;
         int32_t base = st->base;
         if (me != base) {
             if (me == st->prev_me) {
@@ -134,27 +152,61 @@ bool vel_update(const vel_config_t *cfg, vel_state_t *st, int32_t me_counts)
             } else {
                 int8_t sign = me > base ? (int8_t)1 : (int8_t)-1;
                 if (cfg->cancel_alternate && st->undo_valid && st->last_sign != 0 && sign != st->last_sign) {
-                    /* disordered pair (5.7.1): undo the previous alteration */
-                    st->sync_sum += st->undo_sync_sum;
-                    st->sync_len += st->undo_sync_len;
+                    /* disordered pair (5.7.1): undo the previous alteration, its
+                     * event leaves the list so the windows on both sides merge */
                     st->vel_rad_s = st->undo_vel_rad_s;
                     st->window = st->undo_window;
                     st->upd_at = st->undo_upd_at;
+                    updated = true;
+                    st->alt_head = (st->alt_head - 1u) & (VEL_ALT_LEN - 1u);
+                    st->alt_len--;
                     st->last_sign = st->undo_last_sign;
                     st->undo_valid = false;
                     st->cancellations++;
+                    /* take the pair out of the ring window */
+                    int32_t dev = me - base;
+                    st->ring[pos] = (int16_t)(st->ring[pos] - dev);
+                    st->ring_sum -= dev;
+                    if ((uint32_t)(st->n - st->undo_n) < cfg->ring_n) {
+                        st->ring[st->undo_ring_pos] = (int16_t)(st->ring[st->undo_ring_pos] - st->undo_dev);
+                        st->ring_sum -= st->undo_dev;
+                    }
                 } else {
-                    st->undo_sync_sum = st->sync_sum;
-                    st->undo_sync_len = st->sync_len;
                     st->undo_vel_rad_s = st->vel_rad_s;
                     st->undo_window = st->window;
                     st->undo_upd_at = st->upd_at;
                     st->undo_last_sign = st->last_sign;
                     st->undo_valid = true;
+                    st->undo_n = st->n;
+                    st->undo_ring_pos = pos;
+                    st->undo_dev = me - base;
                     st->last_sign = sign;
-                    vel_measure_sync(cfg, st);
+                    /* window: from the newest stored alteration at least
+                     * s_min_window samples old (or the oldest stored). That start
+                     * only moves forward, so it is kept and advanced (amortised
+                     * O(1); a cancellation only removes the newest alteration,
+                     * which is never the start). */
+                    const uint32_t mask = VEL_ALT_LEN - 1u;
+                    uint32_t j = st->alt_tail;
+                    while (j != st->alt_head && (uint32_t)(st->n - st->alt_n[(j + 1u) & mask]) >= cfg->s_min_window) {
+                        j = (j + 1u) & mask;
+                    }
+                    st->alt_tail = j;
+                    uint32_t w = st->n - st->alt_n[j];
+                    st->vel_rad_s = cfg->unit_vel_rad_s * (float)(int32_t)(st->cum - st->alt_c[j]) / (float)w;
+                    st->window = w;
+                    st->upd_at = st->n;
+                    updated = true;
+                    uint32_t h = (st->alt_head + 1u) & mask;
+                    if (st->alt_len < VEL_ALT_LEN) {
+                        st->alt_len++;
+                    } else if (h == st->alt_tail) {
+                        st->alt_tail = (h + 1u) & mask; /* the oldest is overwritten */
+                    }
+                    st->alt_head = h;
+                    st->alt_n[h] = st->n;
+                    st->alt_c[h] = st->cum;
                 }
-                updated = true;
             }
         }
     } else if (me != 0) {

@@ -37,7 +37,8 @@
  *  - What the cancellation outputs (5.7.1). An alteration of opposite sign to
  *    the previous one cancels it: the pair is undone as if neither had
  *    happened: the estimate, its window and its age return to what they were
- *    before the first of the pair, and the two windows merge, so the next
+ *    before the first of the pair, and the two windows merge (the first
+ *    alteration leaves the list of window starts, see below), so the next
  *    regular alteration averages over the whole interval since the last genuine
  *    edge. The thesis prints w_u * m_e(i-1) ("multiple of unit velocity"); taken
  *    literally m_e(i-1) is the disordered sample itself (e.g. 2 at 1 unit), so it
@@ -46,7 +47,10 @@
  *    better in between, where the restored T estimate keeps its resolution
  *    instead of collapsing to the multiple. Only one level is undone: a genuine
  *    reversal costs one absorbed pair (the count really returned) and the next
- *    alteration of the new sign is regular.
+ *    alteration of the new sign is regular. The pair is also taken out of the
+ *    ring window (each sample's m_e becomes the base), so the compulsory
+ *    measurement below never sees half of a cancelled pair (which would be the
+ *    M method's +-w_u/n_c spike at standstill).
  *  - Compulsory measurement (5.8.3, Fig. 5-22): when the estimate is n_c samples
  *    old (n_c = n_opt, eq. 5.49: n_opt = floor(sqrt(2 pi / (P T_s^2 A_max)) + 1);
  *    eq. 5.45 prints T_s instead of T_s^2 and +1 under the root, 5.49 is the
@@ -55,8 +59,39 @@
  *    n = n_opt". The alteration window is NOT restarted by it (a T method measures
  *    the whole pulse interval; restarting would put the next window's start at
  *    an arbitrary phase). The same rule applies to the T and M/T methods.
+ *  - Window length (s_min_window, vel_s_min_window_samples; 1 = the pure 5.36).
+ *    Every regular alteration closes a window, and the window reaches back to
+ *    the newest stored alteration at least s_min_window samples old (the last
+ *    VEL_ALT_LEN - 1 = 63 alterations are kept, with the count at each), so it
+ *    spans L >= 1 whole alteration intervals and is updated at every
+ *    alteration. Both ends are alterations, where the count phase lies within f
+ *    of an edge (f: the speed's distance to the base multiple, in units), so
+ *    each measurement is within w_u f / W of the window's mean speed, W its
+ *    length; since W f < L + f, that is at most w_u L / (W (W - 1)), which is
+ *    5.37 for L = 1 (generalised: the T method's resolution over L pulses).
+ *    This is the M/T method's minimum time T_c (5.6.2: M/T beats T between 3.14
+ *    and 12.57 rad/s for that reason) applied to the S method, but sliding: it
+ *    costs no hold time (the window closes at every alteration, not once per
+ *    T_c), only W/2 of age.
+ *  - Bias of the held output (why s_min_window matters). Each window's value is
+ *    held over the NEXT alteration interval, and at a constant speed the next
+ *    interval's length is anti-correlated with the window's error (the count
+ *    phase at the closing alteration sets both): at 2.6 w_u pure windows of 2
+ *    and 3 samples read 2.5 and 2.667 w_u and are held 3 and 2 samples, a
+ *    time average of 2.567 w_u (-1.05 rad/s at 2000 counts/rev, 10 kHz) although
+ *    every measurement is within 5.37; the T method has the same property.
+ *    The time average is a weighted mean of measurements, so its error is
+ *    within w_u f / W_min (test_vel.c: test_s_mean_error); with windows of
+ *    several intervals the correlation shrinks (the window's error is spread
+ *    over W samples while the hold varies by one sample): over 80 constant
+ *    speeds 0.05..5 w_u the mean |error| of the held output is 0.164 rad/s pure
+ *    and 0.009 rad/s with s_min_window = 32, the drive's default (closed-loop
+ *    velocity offset at 40 rad/s: -0.22 and -0.001 rad/s, make
+ *    bench-firmware-closed-loop). Near a multiple of w_u (interval > n_c) the
+ *    compulsory M measurement holds the output and the bound is w_u f < w_u/n_c.
  *  - vel_window_samples (params.toml) is n of the M and M/T methods; the S and T
- *    methods use n_c from max_acc_rad_s2 (or n_opt_samples when A_max <= 0).
+ *    methods use n_c from max_acc_rad_s2 (or n_opt_samples when A_max <= 0) and
+ *    the S method s_min_window (vel_s_min_window_samples).
  *  - n_c and the M window are bounded by VEL_RING_LEN samples (int16 ring).
  * Information age reported with each estimate: window/2 + samples held (5.8.1).
  */
@@ -68,6 +103,10 @@
 
 #ifndef VEL_RING_LEN
 #define VEL_RING_LEN 1024u /* longest M window / compulsory interval, samples (2 B each) */
+#endif
+
+#ifndef VEL_ALT_LEN
+#define VEL_ALT_LEN 64u /* S method: latest alterations kept (window starts); power of two */
 #endif
 
 typedef enum {
@@ -85,6 +124,8 @@ typedef struct {
     float max_acc_rad_s2;      /* A_max for n_opt; <= 0 uses n_opt_samples */
     uint32_t n_opt_samples;    /* used when max_acc_rad_s2 <= 0, >= 1 */
     bool cancel_alternate;     /* S method: 5.7.1 cancellation on (default) */
+    uint32_t s_min_window;     /* S method: shortest measurement window, samples (1 = pure 5.36);
+                                  the window spans at most VEL_ALT_LEN - 1 alteration intervals */
     /* derived by vel_configure */
     float unit_vel_rad_s;      /* w_u = 2 pi / (P T_s) */
     uint32_t n_opt;            /* eq. 5.49 (unclamped) */
@@ -104,11 +145,18 @@ typedef struct {
     int8_t last_sign;           /* S: sign of the last alteration, 0 unknown */
     bool undo_valid;            /* S: the last alteration can be cancelled */
     int8_t undo_last_sign;
-    int32_t undo_sync_sum;
-    uint32_t undo_sync_len;
     float undo_vel_rad_s;
     uint32_t undo_window;
     uint32_t undo_upd_at;
+    uint32_t cum;               /* S: counts since reset (wrapping) */
+    uint32_t alt_n[VEL_ALT_LEN];/* S: sample number of the latest alterations (ring) */
+    uint32_t alt_c[VEL_ALT_LEN];/* S: cum at each of them */
+    uint32_t alt_head;          /* S: slot of the newest */
+    uint32_t alt_tail;          /* S: slot of the current window start */
+    uint32_t alt_len;           /* S: alterations stored (1..VEL_ALT_LEN) */
+    uint32_t undo_n;            /* sample number of the alteration that may be cancelled */
+    uint32_t undo_ring_pos;     /* its ring slot */
+    int32_t undo_dev;           /* its deviation m_e - base */
     float vel_rad_s;            /* current estimate */
     uint32_t window;            /* samples averaged in the current estimate */
     uint32_t upd_at;            /* n at which the current estimate was made */

@@ -60,7 +60,7 @@ class BusConfig:
             raise ValueError("tx_queue_frames must be >= 1")
 
 
-@dataclass
+@dataclass(slots=True)
 class Delivery:
     """A frame handed to the receivers."""
 
@@ -99,6 +99,9 @@ class CanBusModel:
         self._queues: list[collections.deque[tuple[int, can.Message]]] = [collections.deque() for _ in range(n_nodes)]
         self._busy_until_ns = 0
         self._in_flight: list[Delivery] = []  # sorted by t_ns
+        self._queued = 0  # frames in all transmit queues
+        self._busy_nodes: set[int] = set()  # nodes with a frame queued
+        self._dur_cache: dict[tuple[int, bytes, bool, bool], int] = {}
         self._delayed: list[Delivery] = []
         self.stats = BusStats()
         self.frame_filter: FrameFilter | None = None
@@ -108,16 +111,19 @@ class CanBusModel:
     def n_nodes(self) -> int:
         return len(self._queues)
 
-    def add_node(self) -> int:
-        self._queues.append(collections.deque())
-        return len(self._queues) - 1
-
     def duration_ns(self, msg: can.Message) -> int:
         """Bus time of ``msg`` as this bus sends it (FD bus: FD format with BRS when msg.is_fd)."""
         fd = self._fd and bool(msg.is_fd)
         brs = fd and bool(msg.bitrate_switch)
-        bits = frame_bits(msg.arbitration_id, bytes(msg.data), fd=fd, brs=brs, stuffing=self.config.stuffing)
-        return bits.nominal_bits * self._nominal_ns + bits.data_bits * self._data_ns
+        key = (msg.arbitration_id, bytes(msg.data), fd, brs)
+        dur = self._dur_cache.get(key)
+        if dur is None:
+            bits = frame_bits(key[0], key[1], fd=fd, brs=brs, stuffing=self.config.stuffing)
+            dur = bits.nominal_bits * self._nominal_ns + bits.data_bits * self._data_ns
+            if len(self._dur_cache) > 65536:  # repeated frames (Sync, heartbeats, steady feedback) hit
+                self._dur_cache.clear()
+            self._dur_cache[key] = dur
+        return dur
 
     def submit(self, node: int, msg: can.Message, t_ns: int) -> bool:
         """Queue ``msg`` from ``node`` at time ``t_ns``; False when the node's queue is full."""
@@ -128,37 +134,40 @@ class CanBusModel:
             self.stats.dropped_tx_full += 1
             return False
         q.append((t_ns, msg))
+        self._queued += 1
+        self._busy_nodes.add(node)
         if len(q) > self.stats.max_queue_frames:
             self.stats.max_queue_frames = len(q)
         return True
 
     def pending(self) -> int:
-        return sum(len(q) for q in self._queues) + len(self._in_flight) + len(self._delayed)
+        return self._queued + len(self._in_flight) + len(self._delayed)
 
     def advance(self, t_end_ns: int) -> list[Delivery]:
         """Run the bus up to ``t_end_ns``; return the frames delivered by then, in time order."""
+        if self._queued == 0 and not self._delayed and (not self._in_flight or self._in_flight[0].t_ns > t_end_ns):
+            return []  # nothing can start or end in this window (the common case between bursts)
         queues = self._queues
         while True:
             start = self._busy_until_ns
-            earliest = None
-            for q in queues:
-                if q:
-                    ts = q[0][0]
-                    if earliest is None or ts < earliest:
-                        earliest = ts
-            if earliest is None:
+            if not self._busy_nodes:
                 break
+            earliest = min(queues[i][0][0] for i in self._busy_nodes)
             if earliest > start:
                 start = earliest
             if start >= t_end_ns:
                 break
             winner = -1
             best_id = 0x800
-            for i, q in enumerate(queues):
-                if q and q[0][0] <= start and q[0][1].arbitration_id < best_id:
-                    best_id = q[0][1].arbitration_id
+            for i in self._busy_nodes:
+                head = queues[i][0]
+                if head[0] <= start and head[1].arbitration_id < best_id:
+                    best_id = head[1].arbitration_id
                     winner = i
             submit_ns, msg = queues[winner].popleft()
+            self._queued -= 1
+            if not queues[winner]:
+                self._busy_nodes.discard(winner)
             dur = self.duration_ns(msg)
             end = start + dur
             self._busy_until_ns = end
@@ -167,11 +176,12 @@ class CanBusModel:
             st.busy_ns += dur
             st.per_id_frames[best_id] += 1
             self._in_flight.append(Delivery(end, submit_ns, start, winner, msg))
-        out: list[Delivery] = []
-        keep: list[Delivery] = []
-        for d in self._in_flight:
-            (out if d.t_ns <= t_end_ns else keep).append(d)
-        self._in_flight = keep
+        flight = self._in_flight
+        n_done = 0
+        while n_done < len(flight) and flight[n_done].t_ns <= t_end_ns:  # in-flight frames end in order
+            n_done += 1
+        out = flight[:n_done]
+        del flight[:n_done]
         if self.frame_filter is not None and out:
             filtered: list[Delivery] = []
             for d in out:

@@ -102,6 +102,33 @@ def _byte_table() -> dict[tuple[tuple[int, int], int], tuple[int, tuple[int, int
             for level in (0, 1) for run in range(0, 5) for value in range(256)}
 
 
+def _state_code(state: tuple[int, int]) -> int:
+    return state[0] * 5 + state[1]
+
+
+@lru_cache(maxsize=None)
+def _flat_table() -> tuple[list[int], list[int], list[bool]]:
+    """The byte table as flat lists indexed by state_code * 256 + byte (the per-frame hot path)."""
+    k_out, st_out, last_out = [0] * 2560, [0] * 2560, [False] * 2560
+    for (state, value), (k, new, last) in _byte_table().items():
+        i = _state_code(state) * 256 + value
+        k_out[i], st_out[i], last_out[i] = k, _state_code(new), last
+    return k_out, st_out, last_out
+
+
+def _stuff_bytes(state: tuple[int, int], data: bytes) -> tuple[int, tuple[int, int], bool]:
+    ks, sts, lasts = _flat_table()
+    code = _state_code(state)
+    total = 0
+    last = False
+    for value in data:
+        i = code * 256 + value
+        total += ks[i]
+        last = lasts[i]
+        code = sts[i]
+    return total, (code // 5, code % 5), last
+
+
 def _crc15_bits(crc: int, bits: int, nbits: int) -> int:
     """CRC-15 register after feeding ``nbits`` bits MSB first (ISO 11898-1 10.4.2.6)."""
     for i in range(nbits - 1, -1, -1):
@@ -171,11 +198,12 @@ def frame_bits(can_id: int, data: bytes, fd: bool = False, brs: bool = True,
         size = FD_LENGTHS[dlc]
         crc_bits = 17 if size <= 16 else 21
         fixed = 6 if size <= 16 else 7
-        stuff_arb, stuff_data, state, last = _fd_header(can_id, dlc, brs)
-        table = _byte_table()
-        for value in bytes(data) + bytes(size - n):
-            k, state, last = table[(state, value)]
+        stuff_arb, stuff_data, state, last_hdr = _fd_header(can_id, dlc, brs)
+        if size:
+            k, state, last = _stuff_bytes(state, bytes(data) + bytes(size - n))
             stuff_data += k
+        else:
+            last = last_hdr
         if last:
             stuff_data -= 1  # replaced by the fixed stuff bit before the stuff count
         nominal = 17 + stuff_arb + FD_TAIL_NOMINAL_BITS
@@ -185,11 +213,11 @@ def frame_bits(can_id: int, data: bytes, fd: bool = False, brs: bool = True,
             return FrameBits(nominal, data_phase, stuff_total)
         return FrameBits(nominal + data_phase, 0, stuff_total)
     stuff, state, crc = _classic_header(can_id, dlc)
-    table = _byte_table()
+    k, state, _ = _stuff_bytes(state, data)
+    stuff += k
+    table15 = _crc15_table()
     for value in data:
-        k, state, _ = table[(state, value)]
-        stuff += k
-        crc = _crc15_byte(crc, value)
+        crc = table15[((crc >> 7) ^ value) & 0xFF] ^ ((crc << 8) & 0x7FFF)
     k, state, _ = _stuff_bits(state, crc, 15)
     stuff += k
     return FrameBits(CLASSIC_FIXED_BITS + 8 * n + stuff, 0, stuff)

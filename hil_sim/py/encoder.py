@@ -68,20 +68,27 @@ class EncoderBank:
         self._any_scale = bool(np.any(self.scale_err))
         self._any_micro = bool(np.any(self.micro_amp))
         self._any_miss = bool(np.any(self.miss_p))
+        self.counts_per_rad_gear = self.counts_per_rad * self.gear_ratio
         self.offset_counts = np.zeros(self.n, dtype=np.int64)
-        self.stuck = np.zeros(self.n, dtype=bool)  # fault: counter frozen
+        self._any_offset = False
+        self._stuck = np.zeros(self.n, dtype=bool)  # fault: counter frozen
+        self._any_stuck = False
         self._rng = np.random.default_rng(seed)
         self._last_raw: np.ndarray | None = None
         self._last_out = np.zeros(self.n, dtype=np.int64)
 
     def counts(self, joint_pos_rad: np.ndarray, t_s: float) -> np.ndarray:
         """Counter values (int64) for joint positions ``joint_pos_rad`` at time ``t_s``."""
+        if not (self._any_scale or self._any_micro or self._any_miss or self._any_offset or self._any_stuck):
+            # fast path: the ideal counter (one multiply, one floor)
+            return np.floor(joint_pos_rad * self.counts_per_rad_gear).astype(np.int64)
         theta = self.gear_ratio * joint_pos_rad
         if self._any_scale:
             theta = theta + self.scale_err * np.sin(self.scale_harm * theta + self.scale_phase)
         if self._any_micro:
             theta = theta + self.micro_amp * np.sin(self.micro_w * t_s + self.micro_phase)
-        raw = np.floor(theta * self.counts_per_rad).astype(np.int64)
+        raw = np.floor(theta * self.counts_per_rad_gear if not (self._any_scale or self._any_micro)
+                       else theta * self.counts_per_rad).astype(np.int64)
         if self._any_miss and self._last_raw is not None:
             change = raw - self._last_raw
             moved = change != 0
@@ -90,11 +97,21 @@ class EncoderBank:
                 self.offset_counts -= np.where(drop, change, 0)
         self._last_raw = raw
         out = raw + self.offset_counts
-        if np.any(self.stuck):
-            out = np.where(self.stuck, self._last_out, out)
+        if self._any_stuck:
+            out = np.where(self._stuck, self._last_out, out)
         self._last_out = out
         return out
+
+    @property
+    def stuck(self) -> np.ndarray:
+        return self._stuck
+
+    @stuck.setter
+    def stuck(self, value: np.ndarray) -> None:
+        self._stuck = np.asarray(value, dtype=bool)
+        self._any_stuck = bool(self._stuck.any())
 
     def inject_counts(self, joint: int, delta_counts: int) -> None:
         """Fault: ``delta_counts`` spurious (positive) or lost (negative) counts on ``joint``."""
         self.offset_counts[joint] += int(delta_counts)
+        self._any_offset = bool(self.offset_counts.any())

@@ -20,7 +20,8 @@ the parent link's angular acceleration, which is 1/gear_ratio smaller).
 Coulomb friction uses tanh with ``omega_stick`` (default 0.01 rad/s) instead of
 sign() so that an explicit integrator does not chatter at zero speed.
 
-Actuator breakdown (fault): the joint's torque is forced to zero.
+Actuator breakdown (fault): the motor torque is forced to zero; the gear's
+friction still acts (the joint coasts down).
 """
 
 from __future__ import annotations
@@ -71,28 +72,61 @@ class MotorBank:
         self.i_A = np.zeros(self.n)  # applied current, last step
         self.tau_motor_Nm = np.zeros(self.n)
         self.tau_joint_Nm = np.zeros(self.n)
+        self._neg_i_max = -self.i_max
+        self._inv_stick = 1.0 / self.omega_stick
         self.i_dist_A = np.zeros(self.n)  # injected disturbance current
         self.tau_dist_Nm = np.zeros(self.n)  # injected disturbance torque, motor side
         self.broken = np.zeros(self.n, dtype=bool)  # actuator breakdown
 
     def torque(self, cur_ref_A: np.ndarray, joint_vel_rad_s: np.ndarray, joint_pos_rad: np.ndarray) -> np.ndarray:
         """Joint torques (N m) for this step from the drives' current references."""
-        cmd = cur_ref_A + self.i_dist_A
+        cmd = cur_ref_A + self._i_dist if self._any_dist else cur_ref_A
         if self._multirate:
             update = (self._step % self.update_steps) == 0
             self._held_A = np.where(update, cmd, self._held_A)
             cmd = self._held_A
         self._step += 1
-        i = np.clip(cmd, -self.i_max, self.i_max)
-        kt = self.kt
+        i = np.minimum(np.maximum(cmd, self._neg_i_max), self.i_max)
         if self._any_ripple:
-            kt = kt * (1.0 + self.ripple * np.sin(self.ripple_periods * self.gear * joint_pos_rad))
-        tau_m = kt * i + self.tau_dist_Nm
+            kt = self.kt * (1.0 + self.ripple * np.sin(self.ripple_periods * self.gear * joint_pos_rad))
+            tau_m = kt * i
+        else:
+            tau_m = self.kt * i
+        if self._any_tau_dist:
+            tau_m = tau_m + self._tau_dist
+        if self._any_broken:
+            tau_m = np.where(self._broken, 0.0, tau_m)  # the motor gives nothing; friction remains
         omega_m = self.gear * joint_vel_rad_s
-        tau_f = self.coulomb * np.tanh(omega_m / self.omega_stick) + self.viscous * omega_m
-        tau_j = self.gear * (tau_m - tau_f)
-        tau_j[self.broken] = 0.0
+        tau_j = self.gear * (tau_m - self.coulomb * np.tanh(omega_m * self._inv_stick) - self.viscous * omega_m)
         self.i_A = i
         self.tau_motor_Nm = tau_m
         self.tau_joint_Nm = tau_j
         return tau_j
+
+    # fault inputs: setting them keeps flags so that the fast path skips what is not in use
+    @property
+    def broken(self) -> np.ndarray:
+        return self._broken
+
+    @broken.setter
+    def broken(self, value: np.ndarray) -> None:
+        self._broken = np.asarray(value, dtype=bool)
+        self._any_broken = bool(self._broken.any())
+
+    @property
+    def i_dist_A(self) -> np.ndarray:
+        return self._i_dist
+
+    @i_dist_A.setter
+    def i_dist_A(self, value: np.ndarray) -> None:
+        self._i_dist = np.asarray(value, dtype=float)
+        self._any_dist = bool(self._i_dist.any())
+
+    @property
+    def tau_dist_Nm(self) -> np.ndarray:
+        return self._tau_dist
+
+    @tau_dist_Nm.setter
+    def tau_dist_Nm(self, value: np.ndarray) -> None:
+        self._tau_dist = np.asarray(value, dtype=float)
+        self._any_tau_dist = bool(self._tau_dist.any())

@@ -53,7 +53,7 @@ def box_inertia(m: float, sx: float, sy: float, sz: float) -> tuple[float, float
 def link(name: str, mass: float = 0.0, com: tuple[float, float, float] = (0, 0, 0),
          inertia: tuple[float, float, float] = (0, 0, 0), shapes: list[str] | None = None) -> str:
     out = [f'  <link name="{name}">']
-    if mass > 0:
+    if mass >= 0:  # mass 0: a fixed base; an explicit inertial keeps pybullet from inventing 1 kg
         out += ["    <inertial>", f'      <origin xyz="{_v(*com)}" rpy="0 0 0"/>', f'      <mass value="{_f(mass)}"/>',
                 f'      <inertia ixx="{_f(inertia[0])}" ixy="0" ixz="0" iyy="{_f(inertia[1])}" iyz="0" izz="{_f(inertia[2])}"/>',
                 "    </inertial>"]
@@ -67,7 +67,8 @@ def box_shape(size: tuple[float, float, float], xyz: tuple[float, float, float] 
               rgba: str = "0.6 0.6 0.7 1") -> str:
     geom = f'<geometry><box size="{_v(*size)}"/></geometry>'
     org = f'<origin xyz="{_v(*xyz)}" rpy="0 0 0"/>'
-    s = f'    <visual>{org}{geom}<material name="m"><color rgba="{rgba}"/></material></visual>'
+    mat = "rgba_" + rgba.replace(" ", "_").replace(".", "")  # one name per colour (URDF materials are global)
+    s = f'    <visual>{org}{geom}<material name="{mat}"><color rgba="{rgba}"/></material></visual>'
     if collide:
         s += f"\n    <collision>{org}{geom}</collision>"
     return s
@@ -77,7 +78,7 @@ def cyl_shape(radius: float, length: float, xyz: tuple[float, float, float] = (0
               rpy: tuple[float, float, float] = (0, 0, 0), collide: bool = True) -> str:
     geom = f'<geometry><cylinder radius="{_f(radius)}" length="{_f(length)}"/></geometry>'
     org = f'<origin xyz="{_v(*xyz)}" rpy="{_v(*rpy)}"/>'
-    s = f'    <visual>{org}{geom}<material name="c"><color rgba="0.7 0.5 0.3 1"/></material></visual>'
+    s = f'    <visual>{org}{geom}<material name="rgba_07_05_03_1"><color rgba="0.7 0.5 0.3 1"/></material></visual>'
     if collide:
         s += f"\n    <collision>{org}{geom}</collision>"
     return s

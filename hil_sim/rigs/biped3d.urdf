@@ -7,7 +7,7 @@
       <mass value="15"/>
       <inertia ixx="0.3125" ixy="0" ixz="0" iyy="0.25" iyz="0" izz="0.1625"/>
     </inertial>
-    <visual><origin xyz="0 0 0.2" rpy="0 0 0"/><geometry><box size="0.2 0.3 0.4"/></geometry><material name="m"><color rgba="0.4 0.4 0.8 1"/></material></visual>
+    <visual><origin xyz="0 0 0.2" rpy="0 0 0"/><geometry><box size="0.2 0.3 0.4"/></geometry><material name="rgba_04_04_08_1"><color rgba="0.4 0.4 0.8 1"/></material></visual>
     <collision><origin xyz="0 0 0.2" rpy="0 0 0"/><geometry><box size="0.2 0.3 0.4"/></geometry></collision>
   </link>
   <link name="waist_l">
@@ -16,7 +16,7 @@
       <mass value="2.6"/>
       <inertia ixx="0.00277333" ixy="0" ixz="0" iyy="0.00277333" iyz="0" izz="0.00277333"/>
     </inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.06"/></geometry><material name="m"><color rgba="0.6 0.6 0.7 1"/></material></visual>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.06"/></geometry><material name="rgba_06_06_07_1"><color rgba="0.6 0.6 0.7 1"/></material></visual>
   </link>
   <joint name="hip_roll_l" type="revolute">
     <parent link="trunk"/>
@@ -32,7 +32,7 @@
       <mass value="3.5"/>
       <inertia ixx="0.0276792" ixy="0" ixz="0" iyy="0.0276792" iyz="0" izz="0.00285833"/>
     </inertial>
-    <visual><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.26"/></geometry><material name="m"><color rgba="0.6 0.6 0.7 1"/></material></visual>
+    <visual><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.26"/></geometry><material name="rgba_06_06_07_1"><color rgba="0.6 0.6 0.7 1"/></material></visual>
   </link>
   <joint name="hip_pitch_l" type="revolute">
     <parent link="waist_l"/>
@@ -48,7 +48,7 @@
       <mass value="3.4"/>
       <inertia ixx="0.0268883" ixy="0" ixz="0" iyy="0.0268883" iyz="0" izz="0.00277667"/>
     </inertial>
-    <visual><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.26"/></geometry><material name="m"><color rgba="0.6 0.6 0.7 1"/></material></visual>
+    <visual><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.26"/></geometry><material name="rgba_06_06_07_1"><color rgba="0.6 0.6 0.7 1"/></material></visual>
   </link>
   <joint name="knee_pitch_l" type="revolute">
     <parent link="thigh_l"/>
@@ -64,7 +64,7 @@
       <mass value="2.6"/>
       <inertia ixx="0.00277333" ixy="0" ixz="0" iyy="0.00277333" iyz="0" izz="0.00277333"/>
     </inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.06"/></geometry><material name="m"><color rgba="0.6 0.6 0.7 1"/></material></visual>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.06"/></geometry><material name="rgba_06_06_07_1"><color rgba="0.6 0.6 0.7 1"/></material></visual>
   </link>
   <joint name="ankle_pitch_l" type="revolute">
     <parent link="shank_l"/>
@@ -80,7 +80,7 @@
       <mass value="2"/>
       <inertia ixx="0.00566667" ixy="0" ixz="0" iyy="0.012" iyz="0" izz="0.0128667"/>
     </inertial>
-    <visual><origin xyz="0 0 -0.11" rpy="0 0 0"/><geometry><box size="0.24 0.14 0.02"/></geometry><material name="m"><color rgba="0.3 0.3 0.3 1"/></material></visual>
+    <visual><origin xyz="0 0 -0.11" rpy="0 0 0"/><geometry><box size="0.24 0.14 0.02"/></geometry><material name="rgba_03_03_03_1"><color rgba="0.3 0.3 0.3 1"/></material></visual>
     <collision><origin xyz="0 0 -0.11" rpy="0 0 0"/><geometry><box size="0.24 0.14 0.02"/></geometry></collision>
   </link>
   <joint name="ankle_roll_l" type="revolute">
@@ -97,7 +97,7 @@
       <mass value="2.6"/>
       <inertia ixx="0.00277333" ixy="0" ixz="0" iyy="0.00277333" iyz="0" izz="0.00277333"/>
     </inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.06"/></geometry><material name="m"><color rgba="0.6 0.6 0.7 1"/></material></visual>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.06"/></geometry><material name="rgba_06_06_07_1"><color rgba="0.6 0.6 0.7 1"/></material></visual>
   </link>
   <joint name="hip_roll_r" type="revolute">
     <parent link="trunk"/>
@@ -113,7 +113,7 @@
       <mass value="3.5"/>
       <inertia ixx="0.0276792" ixy="0" ixz="0" iyy="0.0276792" iyz="0" izz="0.00285833"/>
     </inertial>
-    <visual><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.26"/></geometry><material name="m"><color rgba="0.6 0.6 0.7 1"/></material></visual>
+    <visual><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.26"/></geometry><material name="rgba_06_06_07_1"><color rgba="0.6 0.6 0.7 1"/></material></visual>
   </link>
   <joint name="hip_pitch_r" type="revolute">
     <parent link="waist_r"/>
@@ -129,7 +129,7 @@
       <mass value="3.4"/>
       <inertia ixx="0.0268883" ixy="0" ixz="0" iyy="0.0268883" iyz="0" izz="0.00277667"/>
     </inertial>
-    <visual><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.26"/></geometry><material name="m"><color rgba="0.6 0.6 0.7 1"/></material></visual>
+    <visual><origin xyz="0 0 -0.15" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.26"/></geometry><material name="rgba_06_06_07_1"><color rgba="0.6 0.6 0.7 1"/></material></visual>
   </link>
   <joint name="knee_pitch_r" type="revolute">
     <parent link="thigh_r"/>
@@ -145,7 +145,7 @@
       <mass value="2.6"/>
       <inertia ixx="0.00277333" ixy="0" ixz="0" iyy="0.00277333" iyz="0" izz="0.00277333"/>
     </inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.06"/></geometry><material name="m"><color rgba="0.6 0.6 0.7 1"/></material></visual>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.06 0.06 0.06"/></geometry><material name="rgba_06_06_07_1"><color rgba="0.6 0.6 0.7 1"/></material></visual>
   </link>
   <joint name="ankle_pitch_r" type="revolute">
     <parent link="shank_r"/>
@@ -161,7 +161,7 @@
       <mass value="2"/>
       <inertia ixx="0.00566667" ixy="0" ixz="0" iyy="0.012" iyz="0" izz="0.0128667"/>
     </inertial>
-    <visual><origin xyz="0 0 -0.11" rpy="0 0 0"/><geometry><box size="0.24 0.14 0.02"/></geometry><material name="m"><color rgba="0.3 0.3 0.3 1"/></material></visual>
+    <visual><origin xyz="0 0 -0.11" rpy="0 0 0"/><geometry><box size="0.24 0.14 0.02"/></geometry><material name="rgba_03_03_03_1"><color rgba="0.3 0.3 0.3 1"/></material></visual>
     <collision><origin xyz="0 0 -0.11" rpy="0 0 0"/><geometry><box size="0.24 0.14 0.02"/></geometry></collision>
   </link>
   <joint name="ankle_roll_r" type="revolute">

@@ -14,6 +14,12 @@ import sys
 TOOL_MODULES: list[str] = [
     "acceldrive.protocol.cli",  # acceldrive protocol {selfcheck,busload,decode,params}
     "acceldrive.demo",  # acceldrive demo
+    "acceldrive.sim.cli",  # acceldrive sim {serve,rigs}
+    "acceldrive.experiments.cli",  # acceldrive run {bilateral,conveying,grasp,parallel-link}
+    "acceldrive.encoder_replay",  # acceldrive encoder-replay
+    "acceldrive.tools.log_cli",  # acceldrive log {inspect,plot,export,synth}
+    "acceldrive.gait.cli",  # acceldrive gait {limits,obstacle,shove}
+    "acceldrive.tools.flash_cli",  # acceldrive flash {serial,can}
 ]
 
 

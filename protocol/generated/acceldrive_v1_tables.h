@@ -515,6 +515,7 @@ typedef struct {
 #define AD_PARAM_VEL_METHOD 18u
 #define AD_PARAM_VEL_WINDOW_SAMPLES 19u
 #define AD_PARAM_MAX_ACC_RAD_S2 20u
+#define AD_PARAM_VEL_S_MIN_WINDOW_SAMPLES 23u
 #define AD_PARAM_FAST_PERIOD_US 21u
 #define AD_PARAM_CUR_UPDATE_DIVIDER 22u
 #define AD_PARAM_J_NOMINAL_KGM2 32u
@@ -527,7 +528,7 @@ typedef struct {
 #define AD_PARAM_CURRENT_LIMIT_A 48u
 #define AD_PARAM_FW_VERSION 64u
 
-#define AD_PARAM_COUNT 26u
+#define AD_PARAM_COUNT 27u
 extern const ad_param_desc_t ad_param_table[AD_PARAM_COUNT];
 /* Index of parameter `id` in ad_param_table, or -1 when unknown. */
 int ad_param_index(uint16_t id);

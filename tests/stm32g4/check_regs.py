@@ -20,7 +20,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-CORE_BLOCKS = ("SCB", "NVIC", "SYST", "FPU")
+CORE_BLOCKS = ("SCB", "NVIC", "SYST", "FPU", "DWT", "DCB")
 # header field name -> cortex-m constant (mask unless marked value)
 CORE_FIELD_CONST = {
     "SCB_AIRCR_SYSRESETREQ": "SCB_AIRCR_SYSRESETREQ",
@@ -29,6 +29,8 @@ CORE_FIELD_CONST = {
     "SYST_CSR_TICKINT": "SYST_CSR_TICKINT",
     "SYST_CSR_CLKSOURCE": "SYST_CSR_CLKSOURCE",
     "SYST_CSR_COUNTFLAG": "SYST_CSR_COUNTFLAG",
+    "DWT_CTRL_CYCCNTENA": "DWT_CTRL_CYCCNTENA",
+    "DCB_DEMCR_TRCENA": "DCB_DEMCR_TRCENA",
 }
 CORE_FIELD_VALUE = {"SCB_AIRCR_VECTKEY": "SCB_AIRCR_VECTKEY"}
 RE_NUM = re.compile(r"^\(?\s*(0[xX][0-9a-fA-F]+|\d+)[uU]?[lL]?\s*\)?$")

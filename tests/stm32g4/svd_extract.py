@@ -131,12 +131,12 @@ def parse_fields(regfile: Path, chip: str, module: str, reg: str) -> list[str]:
     return [f"field {chip} {module} {reg} {f} {p} {w}" for f, (p, w) in seen.items()]
 
 
-RE_CORECONST = re.compile(r"^\s*(?:pub )?const ((?:SCB|SYST)_\w+): u32 = ([0-9a-fA-Fxb_ <]+);")
+RE_CORECONST = re.compile(r"^\s*(?:pub )?const ((?:SCB|SYST|DCB)_\w+|CYCCNTENA): u32 = ([0-9a-fA-Fxb_ <]+);")
 
 
 def parse_core(cortex_m: Path, addr_file: Path) -> list[str]:
     out = [ln.strip() for ln in addr_file.read_text().splitlines() if ln.startswith("core ")]
-    for name in ("scb.rs", "syst.rs"):
+    for name in ("scb.rs", "syst.rs", "dcb.rs", "dwt.rs"):
         for line in (cortex_m / "src" / "peripheral" / name).read_text().splitlines():
             m = RE_CORECONST.match(line)
             if not m:
@@ -144,7 +144,8 @@ def parse_core(cortex_m: Path, addr_file: Path) -> list[str]:
             expr = m.group(2).replace("_", "")
             parts = [p.strip() for p in expr.split("<<")]
             value = int(parts[0], 0) << (int(parts[1], 0) if len(parts) > 1 else 0)
-            out.append(f"coreconst {m.group(1)} 0x{value:08x}")
+            cname = "DWT_CTRL_CYCCNTENA" if m.group(1) == "CYCCNTENA" else m.group(1)
+            out.append(f"coreconst {cname} 0x{value:08x}")
     return out
 
 

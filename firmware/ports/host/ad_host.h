@@ -68,13 +68,15 @@ typedef struct {
     uint32_t cnt_bus_err;      /* frames lost because the tx queue was full */
     uint32_t cnt_clamped_ticks;/* fast ticks with the current clamp active */
     uint32_t cnt_vel_cancel;   /* S-method alternate-alteration cancellations */
+    uint32_t cnt_seq_lost;     /* references lost before an accepted one (counter step 2..seq_max_delta) */
 } adh_status_t;
 
 /* Boot n_drives drives (1..ADH_MAX_DRIVES) with the parameter defaults of
  * protocol/params.toml, except node_id: node_ids[k] if node_ids is not NULL,
- * else k + 1 (wrapping to 0..31). Their parameter storage is blank (RAM, kept
- * across adh_reboot, cleared by adh_init). Drives boot into Idle and queue
- * their Identity frame. Clears the tx queue. Returns 0 or ADH_ERR_ARG. */
+ * else k + 1 (wrapping to 0..31), which is saved in their parameter storage
+ * (RAM, kept across adh_reboot, rewritten by adh_init). Drives start in Boot,
+ * go to Idle at the first adh_step and then queue Identity and Heartbeat.
+ * Clears the tx queue. Returns 0 or ADH_ERR_ARG. */
 int adh_init(uint32_t n_drives, const uint8_t *node_ids);
 
 /* Number of drives booted by the last adh_init (0 before). */
@@ -112,8 +114,9 @@ uint32_t adh_tx_pending(void);
 
 /* Parameter access by id, the same validation as the CAN parameter service
  * (Set refused with its PsResult code; raw = the 32 bits of the u32/i32/f32
- * value). Takes effect at once except node_id (after adh_reboot, like the
- * hardware after Save + Reboot). */
+ * value). Takes effect at once (the estimators restart when a parameter that
+ * is not settable while enabled changes) except node_id, which needs
+ * adh_param_save + adh_reboot like the hardware's Save + Reboot. */
 int adh_param_set(uint32_t drive, uint16_t param_id, uint32_t raw);
 int adh_param_get(uint32_t drive, uint16_t param_id, uint32_t *raw);
 /* Type of a parameter id: 0 u32, 1 i32, 2 f32; -1 unknown id. */
@@ -138,7 +141,7 @@ typedef struct {
     float max_acc_rad_s2;     /* A_max for n_opt (eq. 5.49); <= 0: use n_opt_samples */
     uint32_t n_opt_samples;   /* compulsory-measurement interval when max_acc_rad_s2 <= 0 */
     uint32_t cancel_alternate;/* S-method: 1 cancels alternate alterations (5.7.1) */
-    uint32_t reserved;
+    uint32_t s_min_window;    /* S-method: shortest measurement window, samples (0, 1: pure eq. 5.36) */
 } adh_vel_cfg_t;
 
 /* counts[i] = encoder count at sample i (absolute, i = 0..n-1); writes

@@ -14,7 +14,7 @@
  *   B_R_F<k>_POS/_WIDTH + B_R_F_STRIDE   field array F<k>, F<k+1>, ... whose
  *                        member n sits at POS + (n - k) * STRIDE
  *   IRQN_NAME            interrupt number NAME (SVD interrupt table)
- *   core (SCB, NVIC, SYST, FPU): B_BASE + B_R_OFFSET is checked against the
+ *   core (SCB, NVIC, SYST, DWT, DCB): B_BASE + B_R_OFFSET is checked against the
  *   cortex-m register blocks, fields against that crate's bit constants.
  * Constants that are not in any SVD (unlock keys, message-RAM layout, pin
  * alternate functions) carry none of these suffixes and cite RM0440/DS12288
@@ -25,7 +25,10 @@
 
 #include <stdint.h>
 
+/* Host tests of the drivers define AD_REG first (a fake register space). */
+#ifndef AD_REG
 #define AD_REG(base, ofs) (*(volatile uint32_t *)((uintptr_t)(base) + (uintptr_t)(ofs)))
+#endif
 /* Field helpers; F is a B_R_F prefix with _POS and _WIDTH (widths < 32). */
 #define AD_MSK(F) ((((uint32_t)1u << F##_WIDTH) - 1u) << F##_POS)
 #define AD_VAL(F, v) ((((uint32_t)(v)) << F##_POS) & AD_MSK(F))
@@ -126,9 +129,10 @@
 #define RCC_CSR_IWDGRSTF_POS 29u
 #define RCC_CSR_IWDGRSTF_WIDTH 1u
 /* Field values (RM0440 7.4): SW/SWS 3 = PLL; PLLSRC 3 = HSE; CCIPR FDCANSEL 2 = PCLK1,
- * USART2SEL 0 = PCLK1; HPRE 8 = /2, 0 = /1. */
+ * USART2SEL 0 = PCLK1; HPRE 8 = /2, 0 = /1; PLLSRC 2 = HSI16. */
 #define RCC_SW_PLL 3u
 #define RCC_PLLSRC_HSE 3u
+#define RCC_PLLSRC_HSI16 2u
 #define RCC_FDCANSEL_PCLK1 2u
 #define RCC_HPRE_DIV1 0u
 #define RCC_HPRE_DIV2 8u
@@ -556,6 +560,8 @@
 #define FDCAN_TXFQS_TFQF_POS 21u
 #define FDCAN_TXFQS_TFQF_WIDTH 1u
 #define FDCAN_TXBAR_OFFSET 0x0ccu
+#define FDCAN_TXBAR_AR_POS 0u
+#define FDCAN_TXBAR_AR_WIDTH 3u
 #define FDCAN_CKDIV_OFFSET 0x100u
 #define FDCAN_CKDIV_PDIV_POS 0u
 #define FDCAN_CKDIV_PDIV_WIDTH 4u
@@ -641,6 +647,20 @@
 #define SYST_CSR AD_REG(SYST_BASE, SYST_CSR_OFFSET)
 #define SYST_RVR AD_REG(SYST_BASE, SYST_RVR_OFFSET)
 #define SYST_CVR AD_REG(SYST_BASE, SYST_CVR_OFFSET)
+
+#define DWT_BASE 0xE0001000u
+#define DWT_CTRL_OFFSET 0x000u
+#define DWT_CTRL_CYCCNTENA_POS 0u
+#define DWT_CTRL_CYCCNTENA_WIDTH 1u
+#define DWT_CYCCNT_OFFSET 0x004u
+#define DWT_CTRL AD_REG(DWT_BASE, DWT_CTRL_OFFSET)
+#define DWT_CYCCNT AD_REG(DWT_BASE, DWT_CYCCNT_OFFSET)
+
+#define DCB_BASE 0xE000EDF0u
+#define DCB_DEMCR_OFFSET 0x00cu
+#define DCB_DEMCR_TRCENA_POS 24u
+#define DCB_DEMCR_TRCENA_WIDTH 1u
+#define DCB_DEMCR AD_REG(DCB_BASE, DCB_DEMCR_OFFSET)
 
 /* NVIC helpers (IRQ n: bit n%32 of word n/32; priority byte n, 4 bits used). */
 #define NVIC_ENABLE(n) (AD_REG(NVIC_BASE, NVIC_ISER_OFFSET + 4u * ((n) >> 5)) = 1u << ((n) & 31u))

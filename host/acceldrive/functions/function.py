@@ -43,7 +43,11 @@ object's mass and friction.  Controllers (numbers are the seed's):
 * PositionLimit (Fig. 3-11, Fig. 4-10): active when x > x_max (or x < x_min); tau =
   -K (x - x_lim) - D x' on top of the passive object: a mechanical stopper.
 * VelocityLimit (Fig. 4-11, 4.5.2): active when |x'| >= v_activate (the limit less a
-  safety margin, 1.9 m/s for the 2.0 m/s limit); u = K_v (sign(x') v_activate - x').
+  safety margin, 1.9 m/s for the 2.0 m/s limit) and the present configuration would
+  accelerate it further; u = K_v (sign(x') v_hold - x'), v_hold = v_activate - margin/4
+  (1.875 m/s: coupled robots that follow with some ripple stay below their own limits);
+  released when the
+  configuration without limits would slow it down.
 * TorqueLimit (Fig. 4-12, 4.3.4): on real motor k, active when the torque the other
   functions would ask, tau_k = M_n,k a_k + tau_dis,k, exceeds tau_max; u = (sat(tau_k)
   - tau_dis,k) / M_n,k.  Actuator breakdown = tau_max = 0 (4.3.4): u = 0, never released.
@@ -205,11 +209,16 @@ class SpringCoupling(Function):
 
     type_name = "spring_coupling"
 
-    def __init__(self, name, row, *, stiffness: float, damping: float, target: float = 0.0, **kw) -> None:
+    def __init__(self, name, row, *, stiffness: float, damping: float, target: float | None = 0.0, **kw) -> None:
         super().__init__(name, row, **kw)
         self.stiffness = float(stiffness)
         self.damping = float(damping)
-        self.target = float(target)
+        self.hold_on_reset = target is None  # None: the spring's rest position is where the coordinate is at activation
+        self.target = 0.0 if target is None else float(target)
+
+    def reset(self, s: CoordState) -> None:
+        if self.hold_on_reset:
+            self.target = s.x
 
     def accel(self, s: CoordState) -> float:
         return self.emulate(-self.stiffness * (s.x - self.target) - self.damping * s.v, s)
@@ -380,28 +389,36 @@ class VelocityLimit(LimitFunction):
 
     type_name = "velocity_limit"
 
-    def __init__(self, name, row, *, v_limit: float, margin: float = 0.1, gain_1_s: float = 200.0, **kw) -> None:
+    def __init__(self, name, row, *, v_limit: float, margin: float = 0.1, gain_1_s: float = 200.0, release_acc: float = 0.05,
+                 hold_margin: float | None = None, **kw) -> None:
         super().__init__(name, row, **kw)
         if not (v_limit > 0.0 and 0.0 <= margin < v_limit):
             raise ValueError(f"function {name!r}: need v_limit > 0 and 0 <= margin < v_limit, got {v_limit}, {margin}")
         self.v_limit = float(v_limit)
         self.v_activate = float(v_limit - margin)
         self.gain_1_s = float(gain_1_s)
+        self.release_acc = float(release_acc)  # hysteresis (m/s^2 or rad/s^2) against switching back and forth
+        # held speed a little below the activation speed, so that coupled coordinates following
+        # this one with some ripple do not reach their own limits (default: a quarter of the margin)
+        self.v_hold = self.v_activate - (0.25 * margin if hold_margin is None else float(hold_margin))
         self._sign = 1.0
 
     def should_activate(self, s, ctx) -> bool:
+        # needed only when the present configuration would push the speed further up
         if abs(s.v) >= self.v_activate:
-            self._sign = 1.0 if s.v > 0 else -1.0
-            return True
+            sign = 1.0 if s.v > 0 else -1.0
+            if float(ctx.row_r @ ctx.acc_cur_rad_s2) * sign > 0.0:
+                self._sign = sign
+                return True
         return False
 
     def should_release(self, s, ctx) -> bool:
         # the configuration without limits would slow this coordinate down
         a_base = float(ctx.row_r @ ctx.acc_base_rad_s2)
-        return a_base * self._sign < 0.0 or abs(s.v) < self.v_activate - 0.5 * (self.v_limit - self.v_activate)
+        return a_base * self._sign < -self.release_acc or abs(s.v) < self.v_activate - 0.5 * (self.v_limit - self.v_activate)
 
     def accel(self, s: CoordState) -> float:
-        return self.gain_1_s * (self._sign * self.v_activate - s.v)
+        return self.gain_1_s * (self._sign * self.v_hold - s.v)
 
 
 class TorqueLimit(LimitFunction):

@@ -31,11 +31,14 @@ keeps rank M (our guard: the coefficient of row c in t_L = k fT_r is non-zero); 
 function passes both tests, the first that keeps rank is taken.  The replaced function
 goes to STANDBY and returns when L is released (else the most important standby task
 function that restores rank M).  If nothing can take the row back, L stays active.
-Actuator breakdown (torque limit 0 on motor k): functions flagged
+If only less important *limits* can give up a row, the least important of them is
+displaced (STANDBY; it retries every cycle).  Actuator breakdown (torque limit 0 on motor k): functions flagged
 ``requires_all_actuators`` (grasp: an internal force needs both sides pushing) whose
 mode involves motor k are replaced first -- the seed's reading of 4.5.3 ("the grasp
 function for load_2 was replaced since the function cannot be executed without the
-input force on robot_4").  With these rules the seed's matrices come out exactly:
+input force on robot_4").  A broken joint's reaction-force and disturbance estimates
+are meaningless (its observers take its own ineffective current for a disturbance);
+they enter the functions as 0.  With these rules the seed's matrices come out exactly:
 (4.18) normal run, (4.19) velocity limit on robot 1 (IM to standby), (4.20) breakdown
 of robot 4 (grasp 2 replaced) with robot 1 at its velocity limit (IM replaced).
 
@@ -101,7 +104,16 @@ class SetStats:
     max_changeover_step: float = 0.0  # largest |a_ref[k] - a_ref[k-1]| (rad/s^2 or m/s^2) inside a changeover
     last_changeover_step: float = 0.0
     blocked_limits: int = 0  # limit activations that could not be placed
-    events: list[Event] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)  # the first MAX_EVENTS; later ones only counted
+    events_dropped: int = 0
+
+    MAX_EVENTS = 10000
+
+    def log(self, e: Event) -> None:
+        if len(self.events) < self.MAX_EVENTS:
+            self.events.append(e)
+        else:
+            self.events_dropped += 1
 
 
 def _rank(m: np.ndarray) -> int:
@@ -123,6 +135,7 @@ class FunctionSet:
         blend_s: float = 0.005,
         limit_blend_s: float = 0.0,
         strict: bool = False,
+        pose0: Iterable[float] | None = None,
     ) -> None:
         self.functions: list[Function] = list(functions)
         self.n = int(n_joints)
@@ -157,13 +170,20 @@ class FunctionSet:
         self._force_rows = np.array([f.force_row for f in self.functions]) if self.functions else np.zeros((0, self.n))
         self.stats = SetStats()
         self._t_s = 0.0
+        self._last_pos: np.ndarray | None = None
         self._replaced_by: dict[int, int] = {}  # limit index -> task index it replaced
-        self._rows_r = self._compute_rows_r(self.layers.update(np.zeros(self.n), np.zeros(self.n)))
+        # pose at which the configuration is checked (pose-dependent Jacobians: away from singularities)
+        self._pose0 = np.zeros(self.n) if pose0 is None else np.asarray(list(pose0), dtype=float)
+        if self._pose0.shape != (self.n,):
+            raise FunctionSetError(f"pose0 must have {self.n} entries, got {self._pose0.shape}")
+        self._rows_r = self._compute_rows_r(self._layers_at(self._pose0, np.zeros(self.n)))
+        self._inv_cache: dict[tuple[int, ...], np.ndarray] = {}
         self._base: list[int] = []
         self._sel: list[int] = []
         self._configure_base()
         self._old_sel: list[int] | None = None
         self._old_inv: np.ndarray | None = None
+        self._old_funcs: dict[int, Function] = {}
         self._blend_n = 0
         self._blend_i = 0
         self._last_a: np.ndarray | None = None
@@ -186,14 +206,14 @@ class FunctionSet:
             f = self.functions[i]
             if len(taken) == self.n:
                 f.activity = Activity.STANDBY
-                self.stats.events.append(Event(self._t_s, "standby", f.name, f"more functions than DOF ({self.n}) (4.17)"))
+                self.stats.log(Event(self._t_s, "standby", f.name, f"more functions than DOF ({self.n}) (4.17)"))
                 continue
             if _rank(self._rows_r[taken + [i]]) == len(taken) + 1:
                 taken.append(i)
                 f.activity = Activity.ACTIVE
             else:
                 f.activity = Activity.STANDBY
-                self.stats.events.append(Event(self._t_s, "standby", f.name, "mode dependent on higher-priority functions (4.16)"))
+                self.stats.log(Event(self._t_s, "standby", f.name, "mode dependent on higher-priority functions (4.16)"))
         for i in self._limit:
             self.functions[i].activity = Activity.INACTIVE
         standby = [self.functions[i].name for i in self._task if i not in taken]
@@ -224,6 +244,15 @@ class FunctionSet:
             )
         return inv
 
+    def _cached_inverse(self, sel: list[int]) -> np.ndarray:
+        if self.layers.dynamic:
+            return self._inverse(sel)
+        key = tuple(sel)
+        inv = self._inv_cache.get(key)
+        if inv is None:
+            inv = self._inv_cache[key] = self._inverse(sel)
+        return inv
+
     def _sorted(self, sel: list[int]) -> list[int]:
         return sorted(sel, key=lambda i: (self.functions[i].priority, i))
 
@@ -244,15 +273,29 @@ class FunctionSet:
         if chosen is None and keeps:
             chosen = keeps[0]
         if chosen is None:
+            # last resort: displace a less important active limit (its replaced function stays out)
+            lims = [i for i in reversed(self._sorted(self._sel)) if self.functions[i].kind is Kind.LIMIT and self.functions[i].priority > lim.priority]
+            for i in lims:
+                if abs(coeff[pos_of[i]]) > 1e-9 * scale:
+                    self._sel = self._sorted([li if k == i else k for k in self._sel])
+                    back = self._replaced_by.pop(i, None)
+                    if back is not None:
+                        self._replaced_by[li] = back
+                    self.functions[i].activity = Activity.STANDBY
+                    lim.activity = Activity.ACTIVE
+                    self.stats.log(Event(self._t_s, "activate", lim.name, f"displaces limit {self.functions[i].name}"))
+                    self._inv = self._cached_inverse(self._sel)
+                    return True
             self.stats.blocked_limits += 1
-            self.stats.events.append(Event(self._t_s, "blocked", lim.name, "no function can give up its row with rank kept"))
+            if lim.activity is not Activity.STANDBY:  # log the first attempt of a blocked streak only
+                self.stats.log(Event(self._t_s, "blocked", lim.name, "no function can give up its row with rank kept"))
             return False
         self._sel = self._sorted([li if i == chosen else i for i in self._sel])
         self._replaced_by[li] = chosen
         self.functions[chosen].activity = Activity.STANDBY
         lim.activity = Activity.ACTIVE
-        self.stats.events.append(Event(self._t_s, "activate", lim.name, f"replaces {self.functions[chosen].name} (4.6.5)"))
-        self._inv = self._inverse(self._sel)
+        self.stats.log(Event(self._t_s, "activate", lim.name, f"replaces {self.functions[chosen].name} (4.6.5)"))
+        self._inv = self._cached_inverse(self._sel)
         return True
 
     def _release_limit(self, li: int) -> bool:
@@ -268,8 +311,8 @@ class FunctionSet:
                 lim.activity = Activity.INACTIVE
                 self.functions[c].activity = Activity.ACTIVE
                 self._pending_reset.append(c)
-                self.stats.events.append(Event(self._t_s, "release", lim.name, f"{self.functions[c].name} returns"))
-                self._inv = self._inverse(self._sel)
+                self.stats.log(Event(self._t_s, "release", lim.name, f"{self.functions[c].name} returns"))
+                self._inv = self._cached_inverse(self._sel)
                 return True
         return False
 
@@ -302,6 +345,11 @@ class FunctionSet:
             raise FunctionSetError(f"torque limit of {name!r} must be >= 0, got {tau_max_Nm}")
         f.tau_max_Nm = float(tau_max_Nm)
 
+    @property
+    def broken_joints(self) -> list[int]:
+        """Joints whose torque-limit function has the limit 0 (actuator breakdown, 4.3.4)."""
+        return [f.joint for f in (self.functions[i] for i in self._limit) if isinstance(f, TorqueLimit) and f.tau_max_Nm == 0.0]
+
     def breakdown(self, joint: int) -> str:
         """Declare joint `joint`'s actuator broken: its torque limit becomes 0. Returns that function's name."""
         for i in self._limit:
@@ -313,31 +361,44 @@ class FunctionSet:
 
     def replace_task(self, old: str, new: Function) -> None:
         """Task shift (4.6.4): ``new`` takes ``old``'s place; the set reconfigures with a smooth changeover."""
-        oi = self._index.get(old)
-        if oi is None:
-            raise FunctionSetError(f"no function named {old!r}")
-        if new.name in self._index and new.name != old:
-            raise FunctionSetError(f"function name {new.name!r} already in the set")
-        if new.row.size != self.n:
-            raise FunctionSetError(f"function {new.name!r}: row has {new.row.size} entries, need {self.n}")
+        self.replace_tasks({old: new})
+
+    def replace_tasks(self, changes: dict[str, Function]) -> None:
+        """Several task shifts at once ({old name: new function}), one smooth changeover."""
         if self._replaced_by:
             raise FunctionSetError("task shift while performance limits are active is not supported; wait for their release")
-        prev_sel, prev_inv = list(self._sel), self._inv
         funcs = list(self.functions)
-        funcs[oi] = new
-        saved = (self.functions, self._rows_layer, self._force_rows, self._rows_r, self._layer_groups, self._order, self._index, self._task, self._limit)
+        old_objs: dict[int, Function] = {}
+        for old, new in changes.items():
+            oi = self._index.get(old)
+            if oi is None:
+                raise FunctionSetError(f"no function named {old!r}; known: {sorted(self._index)}")
+            if new.name in self._index and new.name not in changes:
+                raise FunctionSetError(f"function name {new.name!r} already in the set")
+            if new.row.size != self.n:
+                raise FunctionSetError(f"function {new.name!r}: row has {new.row.size} entries, need {self.n}")
+            if new.kind is not Kind.TASK or self.functions[oi].kind is not Kind.TASK:
+                raise FunctionSetError(f"task shift {old!r} -> {new.name!r}: both must be task functions")
+            old_objs[oi] = self.functions[oi]
+            funcs[oi] = new
+        prev_sel, prev_inv = list(self._sel), self._inv
+        saved = (self.functions, self._rows_layer, self._force_rows, self._rows_r, self._layer_groups, self._order, self._index, self._task, self._limit, self._inv_cache)
         try:
             self._rebuild(funcs)
             self._configure_base()
         except FunctionSetError:
-            (self.functions, self._rows_layer, self._force_rows, self._rows_r, self._layer_groups, self._order, self._index, self._task, self._limit) = saved
+            (self.functions, self._rows_layer, self._force_rows, self._rows_r, self._layer_groups, self._order, self._index, self._task, self._limit, self._inv_cache) = saved
             self._sel, self._inv = prev_sel, prev_inv
+            self._configure_base()
             raise
-        self.stats.events.append(Event(self._t_s, "replace", new.name, f"task shift from {old}"))
+        for oi, o in old_objs.items():
+            self.stats.log(Event(self._t_s, "replace", self.functions[oi].name, f"task shift from {o.name}"))
         self._start_changeover(prev_sel, prev_inv, self.blend_s)
-        self._pending_reset = [i for i in self._sel if i not in prev_sel or i == oi]
+        self._old_funcs = {oi: o for oi, o in old_objs.items() if oi in prev_sel}
+        self._pending_reset = [i for i in self._sel if i not in prev_sel or i in old_objs]
 
     def _rebuild(self, funcs: list[Function]) -> None:
+        self._inv_cache = {}
         self.functions = funcs
         self._order = sorted(range(len(funcs)), key=lambda i: (funcs[i].priority, i))
         self._index = {f.name: i for i, f in enumerate(funcs)}
@@ -346,11 +407,22 @@ class FunctionSet:
         self._layer_groups = {layer: np.array([i for i in range(len(funcs)) if funcs[i].layer is layer], dtype=int) for layer in Layer}
         self._rows_layer = np.array([f.row for f in funcs])
         self._force_rows = np.array([f.force_row for f in funcs])
-        self._rows_r = self._compute_rows_r(self.layers.update(np.zeros(self.n), np.zeros(self.n)))
+        self._rows_r = self._compute_rows_r(self._layers_at(self._last_pos if self._last_pos is not None else self._pose0, np.zeros(self.n)))
+
+    def _layers_at(self, pos: np.ndarray, force: np.ndarray):
+        try:
+            return self.layers.update(pos, force)
+        except np.linalg.LinAlgError as e:
+            raise SingularConfigurationError(f"the layers' Jacobian aT_v is singular at this pose ({e})") from None
+
+    def _state_of(self, f: Function, ls, vel: np.ndarray) -> CoordState:
+        src = {Layer.REAL: (ls.x_r, ls.f_r, None), Layer.VIRTUAL: (ls.x_v, ls.f_v, ls.vT_r), Layer.WORKSPACE: (ls.x_a, ls.f_a, ls.aT_r)}[f.layer]
+        row_r = f.row if src[2] is None else f.row @ src[2]
+        return CoordState(float(f.row @ src[0]), float(row_r @ vel), float(f.force_row @ src[1]), self._t_s, self._dt)
 
     def _start_changeover(self, old_sel: list[int], old_inv: np.ndarray, blend_s: float) -> None:
         self.stats.reconfigurations += 1
-        self.stats.events.append(Event(self._t_s, "reconfigure", ",".join(self.selected)))
+        self.stats.log(Event(self._t_s, "reconfigure", ",".join(self.selected)))
         self._old_sel, self._old_inv = old_sel, old_inv
         self._blend_n = max(0, int(round(blend_s / self._dt))) if getattr(self, "_dt", 0.0) > 0 else 0
         self._blend_i = 0
@@ -374,7 +446,16 @@ class FunctionSet:
             raise FunctionSetError(f"step: pos, vel, force must each have {self.n} entries, got {pos.shape}, {vel.shape}, {force.shape}")
         self._t_s, self._dt = float(t_s), float(dt_s)
         tau_dis = np.zeros(self.n) if tau_dis_Nm is None else np.asarray(tau_dis_Nm, dtype=float)
-        ls = self.layers.update(pos, force)
+        broken = self.broken_joints
+        if broken:
+            # a broken actuator's observers take its own (ineffective) current for a disturbance: its
+            # reaction-force and disturbance estimates mean nothing, so they enter as 0
+            force = force.copy()
+            force[broken] = 0.0
+            tau_dis = tau_dis.copy()
+            tau_dis[broken] = 0.0
+        ls = self._layers_at(pos, force)
+        self._last_pos = pos
         if self.layers.dynamic:
             self._rows_r = self._compute_rows_r(ls)
             self._inv_base = self._inverse(self._base)
@@ -428,12 +509,26 @@ class FunctionSet:
             ctx.row_r = rows[li]
             ctx.acc_cur_rad_s2 = a_cur
             if lim.activity is Activity.ACTIVE:
-                if lim.should_release(states[li], ctx) and self._release_limit(li):
+                # judged against the configuration it would return to (its replaced function back)
+                back = self._replaced_by.get(li)
+                if back is not None:
+                    alt = [back if i == li else i for i in self._sel]
+                    try:
+                        ctx.acc_base_rad_s2 = self._cached_inverse(alt) @ sel_u(alt)
+                    except SingularConfigurationError:
+                        ctx.acc_base_rad_s2 = a_base
+                else:
+                    ctx.acc_base_rad_s2 = a_base
+                ctx.row_r = rows[li]
+                released = lim.should_release(states[li], ctx) and self._release_limit(li)
+                ctx.acc_base_rad_s2 = a_base
+                if released:
                     changed = True
             elif lim.should_activate(states[li], ctx):
                 if self._place_limit(li):
                     changed = activated = True
-                    self._pending_reset.append(li)
+                    # later limits are judged against the configuration that includes this one
+                    a_cur = self._inv @ sel_u(self._sel)
                 else:
                     lim.activity = Activity.STANDBY
             elif lim.activity is Activity.STANDBY:
@@ -449,7 +544,14 @@ class FunctionSet:
             if self._blend_i < self._blend_n:
                 self._blend_i += 1
                 lam = self._blend_i / (self._blend_n + 1)
-                a_old = self._old_inv @ sel_u(self._old_sel)
+                u_old = sel_u(self._old_sel)
+                for p, i in enumerate(self._old_sel):
+                    of = self._old_funcs.get(i)
+                    if of is not None:  # a function shifted out keeps running through the blend
+                        st = self._state_of(of, ls, vel)
+                        of.observe(st)
+                        u_old[p] = of.accel(st)
+                a_old = self._old_inv @ u_old
                 a = (1.0 - lam) * a_old + lam * a_cur
             if self._last_a is not None:
                 step = float(np.abs(a - self._last_a).max())
@@ -457,6 +559,7 @@ class FunctionSet:
                 self.stats.max_changeover_step = max(self.stats.max_changeover_step, step)
             if self._blend_i >= self._blend_n:
                 self._old_sel = None
+                self._old_funcs = {}
         self._last_a = a
         self.stats.cycles += 1
         return a

@@ -1,8 +1,10 @@
 """Time on the wire of each frame, for bus-load figures.
 
-Uses the protocol package's frame-time function when it has one
-(``acceldrive.protocol.busload``); otherwise the frame lengths below
-(ISO 11898-1 frame fields, no dynamic stuff bits unless ``worst_stuffing``):
+Default (``worst_stuffing=True``): the protocol package's frame-time function
+``acceldrive.protocol.busload.frame_time_s`` (exact stuffing of the known id
+and control bits, worst case for the data), for 11-bit frames. For 29-bit
+frames, or with ``worst_stuffing=False`` (no stuff bits: the lower bound),
+the frame lengths below (ISO 11898-1 frame fields):
   classic, 11-bit id: 47 + 8 n bits (SOF, id, RTR, IDE, r0, DLC, data, CRC 15,
     delimiters, ACK 2, EOF 7, intermission 3); 29-bit id: 67 + 8 n.
     Worst-case stuffing adds floor((34 + 8 n - 1) / 4) (std) or (54 + 8 n - 1) / 4.
@@ -15,6 +17,8 @@ computed once per pair and mapped onto the frames.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -39,40 +43,43 @@ def _local_frame_time_s(nbytes: int, fd: bool, brs: bool, ext: bool, bitrate: fl
 
 
 def _protocol_frame_time():
+    """acceldrive.protocol.busload.frame_time_s(can_id, length, fd, nominal_bps, data_bps, brs), cached."""
     try:
-        from acceldrive.protocol import busload  # type: ignore
+        from acceldrive.protocol.busload import frame_time_s  # type: ignore
     except Exception:
         return None
-    for name in ("frame_time_s", "frame_duration_s", "frame_time"):
-        fn = getattr(busload, name, None)
-        if callable(fn):
-            return fn
-    return None
+    return functools.lru_cache(maxsize=65536)(frame_time_s)
 
 
 def frame_times_s(table: FrameTable, bitrate: float = 1e6, data_bitrate: float = 5e6,
-                  worst_stuffing: bool = False) -> tuple[np.ndarray, str]:
+                  worst_stuffing: bool = True) -> tuple[np.ndarray, str]:
     """Seconds on the wire per frame, and which model gave them."""
-    key = (table.length.astype(np.int32) << 8) | (table.flags & (FLAG_FD | FLAG_BRS | FLAG_EXT)).astype(np.int32)
-    uniq, inv = np.unique(key, return_inverse=True)
-    proto = _protocol_frame_time()
-    source = "protocol.busload" if proto else "tools.busbits (ISO 11898-1 field lengths)"
+    proto = _PROTO_FT if worst_stuffing else None
+    # the protocol's model stuffs the known id bits exactly, so the id is part of the key
+    ident = table.arb_id.astype(np.int64) if proto else np.zeros(len(table), np.int64)
+    f3 = (((table.flags & FLAG_FD) != 0).astype(np.int64) | (((table.flags & FLAG_BRS) != 0) << 1)
+          | (((table.flags & FLAG_EXT) != 0) << 2))
+    key = ident * 520 + table.length.astype(np.int64) * 8 + f3  # 65 lengths x 8 flag sets per id
+    if len(key) and not (f3 & 4).any() and int(ident.max()) < 2048:  # 11-bit ids: count, do not sort
+        present = np.flatnonzero(np.bincount(key))
+        lut = np.zeros(int(present[-1]) + 1, np.int64)
+        lut[present] = np.arange(len(present))
+        uniq, inv = present, lut[key]
+    else:
+        uniq, inv = np.unique(key, return_inverse=True)
+    source = ("protocol.busload worst-case stuffing" if proto else
+              "ISO 11898-1 field lengths" + (", worst-case stuffing" if worst_stuffing else ", no stuff bits"))
     vals = np.zeros(len(uniq))
     for k, u in enumerate(uniq.tolist()):
-        n, f = u >> 8, u & 0xFF
-        fd, brs, ext = bool(f & FLAG_FD), bool(f & FLAG_BRS), bool(f & FLAG_EXT)
-        v = None
-        if proto is not None:
-            try:
-                v = float(proto(n, fd=fd, brs=brs, extended=ext, bitrate=bitrate, data_bitrate=data_bitrate))
-            except TypeError:
-                v = None
-        if v is None:
-            if proto is not None:
-                source = "tools.busbits (protocol.busload signature not understood)"
-                proto = None
-            v = _local_frame_time_s(n, fd, brs, ext, bitrate, data_bitrate, worst_stuffing)
-        vals[k] = v
+        cid, n, f = u // 520, (u % 520) // 8, u % 8
+        fd, brs, ext = bool(f & 1), bool(f & 2), bool(f & 4)
+        if proto is not None and not ext and (fd or n <= 8):
+            vals[k] = float(proto(cid, n, fd, bitrate, data_bitrate, brs))
+        else:
+            vals[k] = _local_frame_time_s(n, fd, brs, ext, bitrate, data_bitrate, worst_stuffing)
     times = vals[np.asarray(inv).ravel()]
     times[(table.flags & FLAG_RTR) != 0] = (47 / bitrate)
     return times, source
+
+
+_PROTO_FT = _protocol_frame_time()

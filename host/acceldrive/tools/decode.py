@@ -105,6 +105,7 @@ class DecodedMessage:
     t_s: np.ndarray
     node: np.ndarray  # node/group number, or the full id for exact-id messages
     length: np.ndarray
+    channel: np.ndarray  # index into FrameTable.channels
     signals: dict = field(default_factory=dict)
 
     @property
@@ -219,15 +220,13 @@ class FastDecoder:
     def decode(self, table: FrameTable, names: Sequence[str] | None = None) -> DecodeResult:
         """Decode every known frame (or only the message types in ``names``)."""
         idx = self.classify(table)
-        order = np.argsort(idx, kind="stable")
-        sidx = idx[order]
-        bounds = np.searchsorted(sidx, np.arange(-2, len(self.plans) + 1))
+        present = np.bincount(idx + 2, minlength=len(self.plans) + 2)  # -2, -1, plans...
         messages, short = {}, {}
         wanted = set(names) if names else None
         for k, plan in enumerate(self.plans):
-            rows = order[bounds[k + 2]:bounds[k + 3]]
-            if not len(rows) or (wanted is not None and plan.name not in wanted):
+            if not present[k + 2] or (wanted is not None and plan.name not in wanted):
                 continue
+            rows = np.flatnonzero(idx == k)  # file order; one pass per message type present
             lens = table.length[rows]
             ok = lens >= plan.length
             if not ok.all():
@@ -237,14 +236,14 @@ class FastDecoder:
                 if not len(rows):
                     continue
             messages[plan.name] = self.decode_rows(table, plan, rows)
-        unknown = order[bounds[1]:bounds[2]]
+        unknown = np.flatnonzero(idx == -1)
         return DecodeResult(messages, unknown, short, int(((table.flags & FLAG_ERR) != 0).sum()),
                             int(((table.flags & FLAG_RTR) != 0).sum()), idx)
 
     def decode_rows(self, table: FrameTable, plan: MessagePlan, rows: np.ndarray) -> DecodedMessage:
         ids = table.arb_id[rows]
         node = (ids & ((1 << plan.node_bits) - 1)).astype(np.int32) if plan.node_bits else ids.astype(np.int64)
-        dm = DecodedMessage(plan, rows, table.t_s[rows], node, table.length[rows])
+        dm = DecodedMessage(plan, rows, table.t_s[rows], node, table.length[rows], table.channel[rows])
         width = max(plan.length, 1)
         data = table.data[rows, : min(width, table.width)]
         if data.shape[1] < width:

@@ -69,7 +69,7 @@ class FrameTable:
             is_extended_id=bool(f & FLAG_EXT), is_fd=bool(f & FLAG_FD),
             bitrate_switch=bool(f & FLAG_BRS), is_remote_frame=bool(f & FLAG_RTR),
             is_error_frame=bool(f & FLAG_ERR), error_state_indicator=bool(f & FLAG_ESI),
-            is_rx=not (f & FLAG_TX), data=bytes(self.data[i, :n]), dlc=n if not f & FLAG_RTR else n,
+            is_rx=not (f & FLAG_TX), data=bytes(self.data[i, :n]), dlc=n,
             channel=ch, check=False,
         )
 

@@ -18,7 +18,8 @@ All figures are computed with numpy over whole message types:
   * Heartbeat: DriveState changes, rising fault flags, watchdog trips
     (CntWatchdog increments), drive-side reject counters (CRC, sequence,
     malformed...) differenced modulo 256, HbSeq restarts (reboots) and gaps;
-  * feedback status bits: rising StFault / StSafeAction, StRefRejected frames;
+  * feedback status bits: rising StFault / StSafeAction, StRefRejected frames,
+    frames sent enabled without a fresh reference (StRefFresh 0: stale reference);
   * bus load per window: sum of frame times (busbits) / window length.
 """
 
@@ -30,25 +31,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from .busbits import frame_times_s
-from .decode import DecodedMessage, DecodeResult, FastDecoder
+from .decode import DecodedMessage, DecodeResult, FastDecoder, raw_signal
 from .frames import FrameTable
 
 E2E_COUNTER_MOD = 15
-CRC8_POLY, CRC8_INIT, CRC8_XOROUT = 0x1D, 0xFF, 0xFF
+CRC8_INIT, CRC8_XOROUT = 0xFF, 0xFF  # protocol v1 (acceldrive.protocol.e2e)
 MAX_EVENTS_LISTED = 200
 
 
-def _crc8_table(poly: int) -> np.ndarray:
-    tab = np.zeros(256, np.uint8)
-    for i in range(256):
-        c = i
-        for _ in range(8):
-            c = ((c << 1) ^ poly) & 0xFF if c & 0x80 else (c << 1) & 0xFF
-        tab[i] = c
-    return tab
+def _crc8_table() -> np.ndarray:
+    """Byte table of the protocol's CRC-8: with init 0 and no xor-out, the CRC of one
+    byte b is table[b], so the table is taken from acceldrive.protocol.crc8_j1850."""
+    from acceldrive.protocol import crc8_j1850
+
+    return np.array([crc8_j1850(bytes((i,)), init=0, xorout=0) for i in range(256)], np.uint8)
 
 
-CRC8_TABLE = _crc8_table(CRC8_POLY)
+CRC8_TABLE = _crc8_table()
 
 
 def e2e_crc8(arb_id: np.ndarray, data: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -71,29 +70,54 @@ class InspectOptions:
     window_s: float = 0.1
     max_missed: int | None = None
     max_missed_ratio: float = 1e-3
-    worst_stuffing: bool = False
+    worst_stuffing: bool = True
 
 
 def _pct(x: np.ndarray, q: float) -> float:
     return float(np.percentile(x, q)) if len(x) else float("nan")
 
 
-def _groups(node: np.ndarray, t: np.ndarray):
-    """(node value, index array in time order) per node."""
-    order = np.lexsort((t, node))
-    sn = node[order]
-    cut = np.flatnonzero(np.diff(sn)) + 1
+def _groups(key: np.ndarray, t: np.ndarray):
+    """(key value, index array in time order) per distinct key."""
+    order = np.lexsort((t, key))
+    sk = key[order]
+    cut = np.flatnonzero(np.diff(sk)) + 1
     for part in np.split(order, cut):
         if len(part):
-            yield int(node[part[0]]), part
+            yield int(key[part[0]]), part
 
 
-def _fmt_node(dm: DecodedMessage, node: int) -> str:
-    if dm.plan.kind == "Broadcast":
-        return "-"
-    if dm.plan.node_bits == 0:
-        return f"0x{node:X}"
-    return str(node)
+def _dm_groups(dm: DecodedMessage) -> list:
+    """_groups of a decoded message by (channel, node), computed once per message."""
+    cached = getattr(dm, "_groups_cache", None)
+    if cached is None:
+        cached = list(_groups(_keys(dm), dm.t_s))
+        dm._groups_cache = cached
+    return cached
+
+
+def _keys(dm: DecodedMessage) -> np.ndarray:
+    """Group key per frame: (channel << 32) | node, so each bus is analysed on its own."""
+    return (dm.channel.astype(np.int64) << 32) | (dm.node.astype(np.int64) & 0xFFFFFFFF)
+
+
+class _Labels:
+    def __init__(self, table: FrameTable):
+        self.multi = len(np.unique(table.channel)) > 1 if len(table) else False
+        self.names = table.channels
+
+    def channel(self, c: int) -> str:
+        return str(self.names[c]) if self.names and c < len(self.names) else str(c)
+
+    def __call__(self, dm: DecodedMessage, key: int) -> str:
+        c, node = key >> 32, key & 0xFFFFFFFF
+        if dm.plan.kind == "Broadcast":
+            n = "-"
+        elif dm.plan.node_bits == 0:
+            n = f"0x{node:X}"
+        else:
+            n = str(node)
+        return f"{self.channel(c)}:{n}" if self.multi else n
 
 
 def analyse(table: FrameTable, dec: DecodeResult, decoder: FastDecoder,
@@ -114,17 +138,19 @@ def analyse(table: FrameTable, dec: DecodeResult, decoder: FastDecoder,
         "remote_frames": dec.remote_frames,
         "short_frames": dict(dec.short),
     }
-    rep["messages"] = _message_stats(dec)
+    lab = _Labels(table)
+    rep["channels"] = [lab.channel(int(c)) for c in np.unique(table.channel)] if len(table) else []
+    rep["messages"] = _message_stats(dec, lab)
     sync = dec.messages.get("Sync")
-    rep["sync"] = _sync_stats(sync)
+    rep["sync"] = _sync_stats(sync, lab)
     deadline_s = (opts.deadline_us * 1e-6 if opts.deadline_us is not None
                   else rep["sync"].get("period_p50_s") or None)
     rep["deadline_us"] = deadline_s * 1e6 if deadline_s else None
-    rep["latency"] = _latency(dec, sync, deadline_s)
-    rep["e2e"] = _e2e(table, dec)
-    rep["heartbeat"] = _heartbeat(dec)
-    rep["status_bits"] = _status_bits(dec)
-    rep["busload"] = _busload(table, opts, t0, t1)
+    rep["latency"] = _latency(dec, sync, deadline_s, lab)
+    rep["e2e"] = _e2e(table, dec, lab)
+    rep["heartbeat"] = _heartbeat(dec, lab)
+    rep["status_bits"] = _status_bits(dec, lab)
+    rep["busload"] = _busload(table, opts, t0, t1, lab)
     missed = sum(r["missed"] for r in rep["latency"])
     expected = sum(r["expected"] for r in rep["latency"])
     ratio = missed / expected if expected else 0.0
@@ -149,14 +175,14 @@ def _unknown_ids(table: FrameTable, dec: DecodeResult) -> list:
     return [{"id": f"0x{int(ids[i]):X}", "count": int(counts[i])} for i in top]
 
 
-def _message_stats(dec: DecodeResult) -> list:
+def _message_stats(dec: DecodeResult, lab: _Labels) -> list:
     out = []
     for name, dm in dec.messages.items():
         nominal = dm.plan.cycle_time_ms * 1e-3 if dm.plan.cycle_time_ms else None
-        for node, idx in _groups(dm.node.astype(np.int64), dm.t_s):
+        for key, idx in _dm_groups(dm):
             t = dm.t_s[idx]
             per = np.diff(t)
-            row = {"message": name, "node": _fmt_node(dm, node), "count": int(len(idx))}
+            row = {"message": name, "node": lab(dm, key), "count": int(len(idx))}
             span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
             row["rate_hz"] = (len(t) - 1) / span if span > 0 else None
             if len(per):
@@ -168,70 +194,90 @@ def _message_stats(dec: DecodeResult) -> list:
     return out
 
 
-def _sync_stats(sync: DecodedMessage | None) -> dict:
+def _sync_stats(sync: DecodedMessage | None, lab: _Labels) -> dict:
     if sync is None or not len(sync):
         return {"count": 0}
-    t = sync.t_s
-    per = np.diff(t)
-    c = sync.signals["SyncCounter"].astype(np.int64)
-    step = np.mod(np.diff(c), 65536)
-    gaps = np.flatnonzero(step != 1)
+    per_all, gaps_n, lost, gap_t = [], 0, 0, []
+    for key, idx in _dm_groups(sync):
+        t = sync.t_s[idx]
+        per_all.append(np.diff(t))
+        c = sync.signals["SyncCounter"][idx].astype(np.int64)
+        step = np.mod(np.diff(c), 65536)
+        gaps = np.flatnonzero(step != 1)
+        gaps_n += len(gaps)
+        lost += int(np.sum(np.where(step[gaps] > 0, step[gaps] - 1, 0)))
+        gap_t += [float(t[i + 1]) for i in gaps[:20]]
+    per = np.concatenate(per_all)
     return {
-        "count": int(len(t)),
+        "count": int(len(sync)),
         "period_p50_s": _pct(per, 50) if len(per) else None,
         "period_p99_s": _pct(per, 99) if len(per) else None,
         "period_max_s": float(per.max()) if len(per) else None,
-        "counter_gaps": int(len(gaps)),
-        "counter_lost": int(np.sum(np.where(step[gaps] > 0, step[gaps] - 1, 0))),
-        "gap_times_s": [float(t[i + 1]) for i in gaps[:20]],
+        "counter_gaps": int(gaps_n),
+        "counter_lost": int(lost),
+        "gap_times_s": sorted(gap_t)[:20],
     }
 
 
-def _latency(dec: DecodeResult, sync: DecodedMessage | None, deadline_s: float | None) -> list:
+def _latency(dec: DecodeResult, sync: DecodedMessage | None, deadline_s: float | None, lab: _Labels) -> list:
     out = []
     if sync is None or not len(sync):
         return out
-    st = sync.t_s
-    so = np.argsort(st, kind="stable")
-    st = st[so]
-    sc = (sync.signals["SyncCounter"].astype(np.int64)[so]) & 0xFF
+    # match on each bus separately: a feedback answers a Sync of its own channel
+    so = np.lexsort((sync.t_s, sync.channel))
+    st_all = sync.t_s[so]
+    sc_all = sync.signals["SyncCounter"].astype(np.int64)[so] & 0xFF
+    sch = sync.channel[so]
     for name, dm in dec.messages.items():
         echo_sig = next((s for s in dm.signals if s.startswith("SyncEcho")), None)
         if echo_sig is None:
             continue
-        echo = dm.signals[echo_sig].astype(np.int64) & 0xFF
-        k = np.searchsorted(st, dm.t_s, side="right") - 1
-        matched = np.full(len(k), -1, np.int64)
-        for back in range(8):
-            cand = k - back
-            free = (matched < 0) & (cand >= 0)
-            hit = free.copy()
-            hit[free] = sc[cand[free]] == echo[free]
-            matched[hit] = cand[hit]
-        for node, idx in _groups(dm.node.astype(np.int64), dm.t_s):
+        echo_all = dm.signals[echo_sig].astype(np.int64) & 0xFF
+        matched = np.full(len(dm), -1, np.int64)
+        for c in np.unique(dm.channel):
+            lo, hi = np.searchsorted(sch, c, "left"), np.searchsorted(sch, c, "right")
+            if hi == lo:
+                continue
+            st, sc = st_all[lo:hi], sc_all[lo:hi]
+            fr = np.flatnonzero(dm.channel == c)
+            echo = echo_all[fr]
+            k = np.searchsorted(st, dm.t_s[fr], side="right") - 1
+            m = np.full(len(k), -1, np.int64)
+            for back in range(8):
+                cand = k - back
+                free = (m < 0) & (cand >= 0)
+                hit = free.copy()
+                hit[free] = sc[cand[free]] == echo[free]
+                m[hit] = cand[hit]
+            matched[fr] = np.where(m >= 0, m + lo, -1)
+        for key, idx in _dm_groups(dm):
             m = matched[idx]
             good = m >= 0
-            lat = dm.t_s[idx][good] - st[m[good]]
-            row = {"message": name, "node": _fmt_node(dm, node), "answers": int(len(idx)),
+            lat = dm.t_s[idx][good] - st_all[m[good]]
+            row = {"message": name, "node": lab(dm, key), "answers": int(len(idx)),
                    "unmatched": int((~good).sum())}
             if len(lat):
                 row.update(latency_p50_us=_pct(lat, 50) * 1e6, latency_p99_us=_pct(lat, 99) * 1e6,
                            latency_max_us=float(lat.max()) * 1e6)
-                lo, hi = int(m[good].min()), int(m[good].max())
-                expected = hi - lo + 1
-                ontime = m[good] if deadline_s is None else m[good][lat <= deadline_s]
-                answered = np.unique(ontime)
-                missed_idx = np.setdiff1d(np.arange(lo, hi + 1), answered, assume_unique=True)
+                mg = m[good]
+                first, last = int(mg.min()), int(mg.max())
+                expected = last - first + 1
+                ontime = mg if deadline_s is None else mg[lat <= deadline_s]
+                answered = np.zeros(expected, bool)
+                answered[ontime - first] = True
+                anyans = np.zeros(expected, bool)
+                anyans[mg - first] = True
+                missed_idx = np.flatnonzero(~answered) + first
                 row.update(expected=int(expected), missed=int(len(missed_idx)),
-                           late=int(len(np.unique(m[good])) - len(answered)),
-                           missed_first_times_s=[float(st[i]) for i in missed_idx[:10]])
+                           late=int(anyans.sum() - answered.sum()),
+                           missed_first_times_s=[float(st_all[i]) for i in missed_idx[:10]])
             else:
                 row.update(expected=0, missed=0, late=0, missed_first_times_s=[])
             out.append(row)
     return out
 
 
-def _e2e(table: FrameTable, dec: DecodeResult) -> list:
+def _e2e(table: FrameTable, dec: DecodeResult, lab: _Labels) -> list:
     out = []
     for name, dm in dec.messages.items():
         if "E2eCrc" not in dm.signals or "E2eCounter" not in dm.signals:
@@ -240,7 +286,7 @@ def _e2e(table: FrameTable, dec: DecodeResult) -> list:
         crc = e2e_crc8(table.arb_id[rows], table.data[rows], table.length[rows])
         crc_bad = crc != dm.signals["E2eCrc"].astype(np.uint8)
         slots = [s for s in dm.plan.signals if s.name.startswith("AccRef")]
-        for node, idx in _groups(dm.node.astype(np.int64), dm.t_s):
+        for key, idx in _dm_groups(dm):
             c = dm.signals["E2eCounter"][idx].astype(np.int64)
             invalid_ctr = c >= E2E_COUNTER_MOD
             step = np.mod(np.diff(c), E2E_COUNTER_MOD)
@@ -249,15 +295,13 @@ def _e2e(table: FrameTable, dec: DecodeResult) -> list:
             skips = np.flatnonzero(valid_pair & (step > 1))
             invalid_slots = 0
             if slots:
-                from .decode import raw_signal
-
                 d = table.data[rows[idx]]
                 for s in slots:
                     r = raw_signal(d, s)
                     invalid_slots += int((r == (1 << (s.length - 1))).sum())
             t = dm.t_s[idx]
             out.append({
-                "message": name, "group": _fmt_node(dm, node), "frames": int(len(idx)),
+                "message": name, "group": lab(dm, key), "frames": int(len(idx)),
                 "crc_failures": int(crc_bad[idx].sum()),
                 "crc_failure_times_s": [float(x) for x in t[crc_bad[idx]][:10]],
                 "counter_skips": int(len(skips)), "frames_lost": int((step[skips] - 1).sum()),
@@ -268,17 +312,14 @@ def _e2e(table: FrameTable, dec: DecodeResult) -> list:
     return out
 
 
-_STATES = None
-
-
-def _heartbeat(dec: DecodeResult) -> list:
+def _heartbeat(dec: DecodeResult, lab: _Labels) -> list:
     hb = dec.messages.get("Heartbeat")
     if hb is None:
         return []
     plan = hb.plan
     state_names = plan.signal("DriveState").choices or {} if any(s.name == "DriveState" for s in plan.signals) else {}
     out = []
-    for node, idx in _groups(hb.node.astype(np.int64), hb.t_s):
+    for key, idx in _dm_groups(hb):
         t = hb.t_s[idx]
         sig = {k: v[idx].astype(np.int64) for k, v in hb.signals.items()}
         events = []
@@ -317,48 +358,57 @@ def _heartbeat(dec: DecodeResult) -> list:
                 else:
                     gaps += 1
         events.sort(key=lambda e: e["t_s"])
-        out.append({"node": node, "heartbeats": int(len(idx)), "counters": counters,
+        out.append({"node": lab(hb, key), "heartbeats": int(len(idx)), "counters": counters,
                     "reboots": reboots, "heartbeat_gaps": gaps,
                     "events": events[:MAX_EVENTS_LISTED], "events_total": len(events)})
     return out
 
 
-def _status_bits(dec: DecodeResult) -> list:
+def _status_bits(dec: DecodeResult, lab: _Labels) -> list:
     out = []
     for name, dm in dec.messages.items():
         if "StFault" not in dm.signals:
             continue
-        for node, idx in _groups(dm.node.astype(np.int64), dm.t_s):
-            row = {"message": name, "node": _fmt_node(dm, node)}
+        for key, idx in _dm_groups(dm):
+            row = {"message": name, "node": lab(dm, key)}
             for s in ("StFault", "StSafeAction", "StEncoderError", "StCurrentClamped", "StFieldSaturated"):
                 if s in dm.signals:
                     v = dm.signals[s][idx]
                     row[f"{s}_rising"] = int(((v[1:] != 0) & (v[:-1] == 0)).sum() + (v[0] != 0))
             if "StRefRejected" in dm.signals:
                 row["StRefRejected_frames"] = int(dm.signals["StRefRejected"][idx].sum())
+            if "StRefFresh" in dm.signals and "StEnabled" in dm.signals:
+                # enabled but running without a fresh reference: the drive is using a stale one
+                stale = (dm.signals["StRefFresh"][idx] == 0) & (dm.signals["StEnabled"][idx] != 0)
+                row["stale_ref_frames"] = int(stale.sum())
             out.append(row)
     return out
 
 
-def _busload(table: FrameTable, opts: InspectOptions, t0: float, t1: float) -> dict:
+def _busload(table: FrameTable, opts: InspectOptions, t0: float, t1: float, lab: _Labels) -> list:
+    """Per channel: the bus time of its frames summed per window over the window length."""
     if not len(table):
-        return {}
+        return []
     ft, source = frame_times_s(table, opts.bitrate, opts.data_bitrate, opts.worst_stuffing)
     span = max(t1 - t0, 1e-9)
     nwin = max(1, int(math.ceil(span / opts.window_s)))
-    b = np.minimum(((table.t_s - t0) / opts.window_s).astype(np.int64), nwin - 1)
-    busy = np.bincount(b, weights=ft, minlength=nwin)
-    full = busy[:-1] / opts.window_s if nwin > 1 else busy / span
-    last_len = span - (nwin - 1) * opts.window_s
-    loads = np.concatenate([full, [busy[-1] / max(last_len, 1e-9)]]) if nwin > 1 else full
-    loads_eval = loads[:-1] if nwin > 2 else loads  # the last window is partial
-    return {
-        "model": source, "bitrate": opts.bitrate, "data_bitrate": opts.data_bitrate,
-        "window_s": opts.window_s, "mean": float(ft.sum() / span),
-        "max": float(loads_eval.max()), "p99": _pct(loads_eval, 99),
-        "max_window_t_s": float(t0 + opts.window_s * int(np.argmax(loads_eval))),
-        "series": [round(float(x), 5) for x in loads],
-    }
+    win = np.minimum(((table.t_s - t0) / opts.window_s).astype(np.int64), nwin - 1)
+    out = []
+    for c in np.unique(table.channel):
+        sel = table.channel == c
+        busy = np.bincount(win[sel], weights=ft[sel], minlength=nwin)
+        lengths = np.full(nwin, opts.window_s)
+        lengths[-1] = max(span - (nwin - 1) * opts.window_s, 1e-9)
+        loads = busy / lengths
+        loads_eval = loads[:-1] if nwin > 2 else loads  # the last window is partial
+        out.append({
+            "channel": lab.channel(int(c)), "model": source, "bitrate": opts.bitrate,
+            "data_bitrate": opts.data_bitrate, "window_s": opts.window_s,
+            "mean": float(ft[sel].sum() / span), "max": float(loads_eval.max()), "p99": _pct(loads_eval, 99),
+            "max_window_t_s": float(t0 + opts.window_s * int(np.argmax(loads_eval))),
+            "series": [round(float(x), 5) for x in loads],
+        })
+    return out
 
 
 # ---------------------------------------------------------------- text
@@ -382,6 +432,9 @@ def render_text(rep: dict, read_summary: str = "") -> str:
         extra.append(f"{rep['remote_frames']} remote frames")
     for k, v in rep["short_frames"].items():
         extra.append(f"{v} {k} frames shorter than the DBC length (dropped)")
+    if len(rep.get("channels", [])) > 1:
+        extra.append(f"{len(rep['channels'])} channels (buses) {', '.join(rep['channels'])}: "
+                     f"nodes are shown as channel:node, each bus analysed on its own")
     L += [f"  {e}" for e in extra]
     L.append("")
     L.append("Messages (period and jitter in ms)")
@@ -428,14 +481,16 @@ def render_text(rep: dict, read_summary: str = "") -> str:
         for h in rep["heartbeat"]:
             cnt = ", ".join(f"{k[3:]} {v}" for k, v in h["counters"].items())
             L.append(f"  node {h['node']}: {h['heartbeats']} heartbeats, reboots {h['reboots']}, gaps {h['heartbeat_gaps']}; {cnt}")
+            if h["events_total"] == 1:  # only "first seen in <state>"
+                L[-1] += f"; {h['events'][0]['detail']}"
+                continue
             for e in h["events"][:30]:
                 L.append(f"      t={e['t_s']:.6f} s  {e['kind']:<8} {e['detail']}")
             if h["events_total"] > 30:
                 L.append(f"      ... {h['events_total'] - 30} more events (see --json)")
-    b = rep["busload"]
-    if b:
+    for b in rep["busload"]:
         L.append("")
-        L.append(f"Bus load at {b['bitrate'] / 1e6:g}/{b['data_bitrate'] / 1e6:g} Mbit/s ({b['model']}): mean {b['mean'] * 100:.1f} %, "
+        L.append((f"channel {b['channel']}: " if len(rep["busload"]) > 1 else "") + f"Bus load at {b['bitrate'] / 1e6:g}/{b['data_bitrate'] / 1e6:g} Mbit/s ({b['model']}): mean {b['mean'] * 100:.1f} %, "
                  f"{b['window_s'] * 1e3:g} ms windows p99 {b['p99'] * 100:.1f} %, max {b['max'] * 100:.1f} % at t={b['max_window_t_s']:.3f} s")
     v = rep["verdict"]
     L.append("")

@@ -41,6 +41,7 @@ from __future__ import annotations
 import datetime
 import os
 import zlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -135,12 +136,11 @@ def _rows(buf: np.ndarray, offs: np.ndarray, width: int) -> np.ndarray:
 
 
 def _uint(buf: np.ndarray, offs: np.ndarray, nbytes: int) -> np.ndarray:
-    """Little-endian unsigned integers of ``nbytes`` at ``offs`` (as uint64)."""
-    r = _rows(buf, offs, nbytes).astype(np.uint64)
-    out = r[:, 0].copy()
-    for k in range(1, nbytes):
-        out |= r[:, k] << np.uint64(8 * k)
-    return out
+    """Little-endian unsigned integers of ``nbytes`` (1, 2, 4, 8) at ``offs``, as uint64."""
+    if nbytes == 1:
+        return buf[offs].astype(np.uint64)
+    dt = {2: "<u2", 4: "<u4", 8: "<u8"}[nbytes]
+    return np.ascontiguousarray(_rows(buf, offs, nbytes)).view(dt).ravel().astype(np.uint64)
 
 
 def _systemtime_to_unix(st: tuple) -> float:
@@ -187,6 +187,7 @@ def _read_blf(p: Path) -> ReadResult:
     chunks: list[bytes] = []
     chunk_u0: list[int] = []  # uncompressed offset of each chunk
     chunk_f0: list[int] = []  # file offset of the container holding it
+    containers: list = []  # (file offset, compression, end, truncated, object size)
     u = 0
     pos = header_size
     n = len(raw)
@@ -209,22 +210,7 @@ def _read_blf(p: Path) -> ReadResult:
         truncated = end > n
         if obj_type == BLF_LOG_CONTAINER:
             method = int.from_bytes(raw[pos + 16:pos + 18], "little")
-            body = raw[pos + 32:min(end, n)]
-            if method == 0:
-                data, err = body, None
-            elif method == 2:
-                data, err = _inflate(body)
-            else:
-                data, err = b"", f"unknown compression method {method}; container skipped"
-            if truncated:
-                err = f"container of {obj_size} bytes cut off by the end of the file at byte {n}"
-            if err:
-                problems.append(ReadProblem(f"byte {pos}", err))
-            if data:
-                chunks.append(data)
-                chunk_u0.append(u)
-                chunk_f0.append(pos)
-                u += len(data)
+            containers.append((pos, method, min(end, n), truncated, obj_size))
         if truncated:
             break
         pos = end
@@ -232,8 +218,27 @@ def _read_blf(p: Path) -> ReadResult:
         if pos < n and raw[pos:pos + 4] != _LOBJ:
             k = raw.find(_LOBJ, pos, pos + 8)
             pos = k if k >= 0 else pos + (obj_size % 4)
+    # zlib releases the GIL: inflate the containers on two threads
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        inflated = list(pool.map(lambda c: _inflate(raw[c[0] + 32:c[2]]) if c[1] == 2 else None, containers))
+    for (cpos, method, cend, truncated, obj_size), z in zip(containers, inflated):
+        if method == 0:
+            data, err = raw[cpos + 32:cend], None
+        elif method == 2:
+            data, err = z
+        else:
+            data, err = b"", f"unknown compression method {method}; container skipped"
+        if truncated:
+            err = f"container of {obj_size} bytes cut off by the end of the file at byte {n}"
+        if err:
+            problems.append(ReadProblem(f"byte {cpos}", err))
+        if data:
+            chunks.append(data)
+            chunk_u0.append(u)
+            chunk_f0.append(cpos)
+            u += len(data)
     stream = b"".join(chunks)
-    del chunks
+    del chunks, inflated
     table, stream_problems = _parse_blf_objects(stream, start_s)
     for off, reason in stream_problems:
         k = int(np.searchsorted(np.asarray(chunk_u0), off, side="right") - 1) if chunk_u0 else 0
@@ -241,6 +246,59 @@ def _read_blf(p: Path) -> ReadResult:
             f"byte {off} of the object stream (container at file byte {chunk_f0[k] if chunk_f0 else '?'})",
             reason))
     return ReadResult(table, str(p), "blf", "numpy", problems)
+
+
+def _header_words(b: np.ndarray, cand: np.ndarray):
+    """(header size, header version, object size) of 4-aligned object starts."""
+    words = b[: len(b) // 4 * 4].view("<u4")
+    w = cand >> 2
+    hw = words[w + 1].astype(np.int64)
+    return hw & 0xFFFF, hw >> 16, words[w + 2].astype(np.int64)
+
+
+def _regular_objects(b: np.ndarray):
+    """Object starts when the stream is objects of one 4-aligned size back to back (what
+    python-can writes for a classic or an all-FD log), else None."""
+    n = len(b)
+    if n < 64 or bytes(b[:4]) != _LOBJ:
+        return None
+    size = int(b[8:12].view("<u4")[0])
+    if size < 32 or size % 4 or size > (1 << 16):
+        return None
+    count = n // size
+    starts = np.arange(count, dtype=np.int64) * size
+    words = b[: count * size].view("<u4").reshape(count, size // 4)
+    ver = words[:, 1] >> 16
+    if not (np.all(words[:, 0] == 0x4A424F4C) and np.all(words[:, 2] == size) and np.all((ver == 1) | (ver == 2))):
+        return None
+    return starts
+
+
+def _sane_candidates(b: np.ndarray, cand: np.ndarray):
+    """Signature positions whose header fields are plausible: (pos, header size, version, object size)."""
+    n = len(b)
+    cand = cand[cand + 32 <= n]
+    if len(cand) and not np.any(cand & 3):  # aligned: gather whole words
+        hsize, hver, osize = _header_words(b, cand)
+    else:
+        hsize = _uint(b, cand + 4, 2).astype(np.int64)
+        hver = _uint(b, cand + 6, 2).astype(np.int64)
+        osize = _uint(b, cand + 8, 4).astype(np.int64)
+    sane = ((hver == 1) | (hver == 2)) & (hsize >= 16) & (osize >= hsize) & (osize < (1 << 20))
+    return cand[sane], hsize[sane], hver[sane], osize[sane]
+
+
+def _drop_inside(cand, hsize, hver, osize):
+    """Drop candidates lying inside an earlier object (signature bytes in a payload)."""
+    if len(cand):
+        reach = np.maximum.accumulate(cand + osize)
+        inside = np.zeros(len(cand), bool)
+        inside[1:] = cand[1:] < reach[:-1]
+        if inside.any():
+            # a chain from the first object decides; payload matches are rare
+            keep = _walk_chain(cand, osize)
+            cand, hsize, hver, osize = cand[keep], hsize[keep], hver[keep], osize[keep]
+    return cand, hsize, hver, osize
 
 
 def _parse_blf_objects(stream: bytes, start_s: float) -> tuple[FrameTable, list]:
@@ -251,25 +309,25 @@ def _parse_blf_objects(stream: bytes, start_s: float) -> tuple[FrameTable, list]
         if n:
             problems.append((0, f"{n} bytes of object data too short for an object"))
         return FrameTable.empty(), problems
-    # Candidate object starts: the 4-byte signature anywhere.
-    m = b[:-3] == 0x4C
-    cand = np.flatnonzero(m)
-    cand = cand[(b[cand + 1] == 0x4F) & (b[cand + 2] == 0x42) & (b[cand + 3] == 0x4A)]
-    cand = cand[cand + 32 <= n]
-    hsize = _uint(b, cand + 4, 2).astype(np.int64)
-    hver = _uint(b, cand + 6, 2).astype(np.int64)
-    osize = _uint(b, cand + 8, 4).astype(np.int64)
-    sane = ((hver == 1) | (hver == 2)) & (hsize >= 16) & (osize >= hsize) & (osize < (1 << 20))
-    cand, hsize, hver, osize = cand[sane], hsize[sane], hver[sane], osize[sane]
-    # Drop candidates lying inside an earlier object (signature bytes in a payload).
-    if len(cand):
-        reach = np.maximum.accumulate(cand + osize)
-        inside = np.zeros(len(cand), bool)
-        inside[1:] = cand[1:] < reach[:-1]
-        if inside.any():
-            # a chain from the first object decides; payload matches are rare
-            keep = _walk_chain(cand, osize)
-            cand, hsize, hver, osize = cand[keep], hsize[keep], hver[keep], osize[keep]
+    cand = _regular_objects(b)
+    if cand is not None:  # objects of one size back to back: no search needed
+        hsize, hver, osize = _header_words(b, cand)
+        if n % (int(cand[1] - cand[0]) if len(cand) > 1 else n + 1):
+            last = int(cand[-1] + (cand[1] - cand[0])) if len(cand) > 1 else 0
+            problems.append((last, f"last object incomplete: {n - last} bytes left (file truncated); it is dropped"))
+        return _blf_fields(b, cand, hsize, hver, osize, start_s, problems)
+    # Candidate object starts. Writers align objects to 4 bytes (python-can's and
+    # Vector's padding), so first look at aligned words only; if that does not give
+    # one unbroken chain of objects, search the signature at every byte.
+    aligned = np.flatnonzero(b[: n // 4 * 4].view("<u4") == 0x4A424F4C) * 4
+    cand, hsize, hver, osize = _sane_candidates(b, aligned)
+    gap = cand[1:] - (cand + osize)[:-1]
+    if not len(cand) or cand[0] != 0 or np.any((gap < 0) | (gap > 7)):
+        m = b[:-3] == 0x4C
+        cand = np.flatnonzero(m)
+        cand = cand[(b[cand + 1] == 0x4F) & (b[cand + 2] == 0x42) & (b[cand + 3] == 0x4A)]
+        cand, hsize, hver, osize = _sane_candidates(b, cand)
+    cand, hsize, hver, osize = _drop_inside(cand, hsize, hver, osize)
     # Report gaps (damage) and an object cut off at the end.
     if len(cand):
         if cand[0] > 7:
@@ -287,12 +345,61 @@ def _parse_blf_objects(stream: bytes, start_s: float) -> tuple[FrameTable, list]
         problems.append((0, "no object header found in the object data"))
         return FrameTable.empty(), problems
 
-    otype = _uint(b, cand + 12, 4).astype(np.int64)
-    tflags = _uint(b, cand + 16, 4)
-    ticks = _uint(b, cand + 24, 8).astype(np.float64)
-    t_s = np.where(tflags == 1, ticks / 1e5, ticks / 1e9) + start_s
-    body = cand + np.where(hver == 1, 32, 40)
+    return _blf_fields(b, cand, hsize, hver, osize, start_s, problems)
+
+
+def _blf_fields(b, cand, hsize, hver, osize, start_s, problems):
+    """Frames of the objects at ``cand`` (validated object starts)."""
+    n = len(b)
     nobj = len(cand)
+    body = cand + np.where(hver == 1, 32, 40)
+    # Objects of one size back to back (python-can writes only CAN_MESSAGE objects of
+    # 48 bytes for a classic log): view them as a 2-D array and slice the fields.
+    stride = int(cand[1] - cand[0]) if nobj > 1 else 0
+    regular = (stride > 0 and int(cand[0]) + nobj * stride <= n and bool(np.all(np.diff(cand) == stride))
+               and bool(np.all(hver == hver[0])))
+    objs = b[int(cand[0]):int(cand[0]) + nobj * stride].reshape(nobj, stride) if regular else None
+    brel = (32 if hver[0] == 1 else 40) if regular else 0
+
+    def R(sel, k, w):
+        """[len(sel), w] bytes at body offset k of the objects sel."""
+        if regular and brel + k + w <= stride:
+            return objs[sel, brel + k:brel + k + w]
+        return _rows(b, body[sel] + k, w)
+
+    dtypes = {1: np.uint8, 2: np.dtype("<u2"), 4: np.dtype("<u4"), 8: np.dtype("<u8")}
+
+    def column(k, nbytes):
+        """Zero-copy view of the field at object offset k (regular layout, aligned field)."""
+        if regular and stride % nbytes == 0 and k % nbytes == 0 and (int(cand[0]) % nbytes == 0):
+            return objs.view(dtypes[nbytes])[:, k // nbytes]
+        return None
+
+    def U(sel, k, nbytes):
+        col = column(brel + k, nbytes)
+        if col is not None and brel + k + nbytes <= stride:
+            return (col if isinstance(sel, slice) else col[sel]).astype(np.uint64)
+        r = R(sel, k, nbytes)
+        if nbytes == 1:
+            return r[:, 0].astype(np.uint64)
+        return np.ascontiguousarray(r).view(dtypes[nbytes]).ravel().astype(np.uint64)
+
+    def H(k, nbytes):
+        """Header field at object offset k of every object."""
+        col = column(k, nbytes)
+        if col is not None:
+            return col.astype(np.uint64)
+        return _uint(b, cand + k, nbytes)
+
+    def select(mask):
+        """Index array of the objects in mask, or slice(None) when that is all of them."""
+        idx = np.flatnonzero(mask)
+        return slice(None) if len(idx) == nobj else idx
+
+    otype = H(12, 4).astype(np.int64)
+    tflags = H(16, 4)
+    ticks = H(24, 8).astype(np.float64)
+    t_s = np.where(tflags == 1, ticks / 1e5, ticks / 1e9) + start_s
     width = 8
     is_fd_obj = (otype == BLF_CAN_FD_MESSAGE) | (otype == BLF_CAN_FD_MESSAGE_64)
     if is_fd_obj.any():
@@ -304,59 +411,60 @@ def _parse_blf_objects(stream: bytes, start_s: float) -> tuple[FrameTable, list]
     data = np.zeros((nobj, width), np.uint8)
     keep = np.zeros(nobj, bool)
 
-    def fits(sel, need):
-        ok = body[sel] + need <= cand[sel] + osize[sel]
-        if not ok.all():
-            for i in sel[~ok][:5]:
-                problems.append((int(cand[i]), f"object type {int(otype[i])} too short for its fields; dropped"))
-        return sel[ok]
+    def fits(mask, need):
+        ok = mask & (body + need <= cand + osize)
+        for i in np.flatnonzero(mask & ~ok)[:5]:
+            problems.append((int(cand[i]), f"object type {int(otype[i])} too short for its fields; dropped"))
+        return select(ok)
+
+    def count(sel):
+        return nobj if isinstance(sel, slice) else len(sel)
 
     # CAN_MESSAGE, CAN_MESSAGE2
-    sel = fits(np.flatnonzero((otype == BLF_CAN_MESSAGE) | (otype == BLF_CAN_MESSAGE2)), 16)
-    if len(sel):
-        o = body[sel]
-        chan[sel] = _uint(b, o, 2).astype(np.int64) - 1
-        f = b[o + 2]
-        dlc = b[o + 3]
-        cid = _uint(b, o + 4, 4)
+    sel = fits((otype == BLF_CAN_MESSAGE) | (otype == BLF_CAN_MESSAGE2), 16)
+    if count(sel):
+        chan[sel] = U(sel, 0, 2).astype(np.int64) - 1
+        f = R(sel, 2, 1)[:, 0]
+        dlc = R(sel, 3, 1)[:, 0]
+        cid = U(sel, 4, 4)
         arb[sel] = (cid & np.uint64(0x1FFFFFFF)).astype(np.uint32)
         flags[sel] = (np.where(cid & np.uint64(0x80000000), FLAG_EXT, 0) | np.where(f & 0x80, FLAG_RTR, 0)
                       | np.where(f & 0x01, FLAG_TX, 0)).astype(np.uint8)
         length[sel] = np.minimum(dlc, 8)
-        d = _rows(b, o + 8, 8)
-        data[sel, :8] = d * (np.arange(8) < length[sel, None])
+        d = R(sel, 8, 8)
+        short = length[sel] < 8
+        data[sel, :8] = np.where(np.arange(8) < length[sel, None], d, 0) if short.any() else d
         keep[sel] = True
     # CAN_ERROR_EXT
-    sel = fits(np.flatnonzero(otype == BLF_CAN_ERROR_EXT), 32)
-    if len(sel):
-        o = body[sel]
-        chan[sel] = _uint(b, o, 2).astype(np.int64) - 1
-        dlc = b[o + 10]
-        cid = _uint(b, o + 16, 4)
+    sel = fits(otype == BLF_CAN_ERROR_EXT, 32)
+    if count(sel):
+        chan[sel] = U(sel, 0, 2).astype(np.int64) - 1
+        dlc = R(sel, 10, 1)[:, 0]
+        cid = U(sel, 16, 4)
         arb[sel] = (cid & np.uint64(0x1FFFFFFF)).astype(np.uint32)
         flags[sel] = (FLAG_ERR | np.where(cid & np.uint64(0x80000000), FLAG_EXT, 0)).astype(np.uint8)
         length[sel] = np.minimum(dlc, 8)
-        data[sel, :8] = _rows(b, o + 24, 8) * (np.arange(8) < length[sel, None])
+        data[sel, :8] = R(sel, 24, 8) * (np.arange(8) < length[sel, None])
         keep[sel] = True
     # CAN_FD_MESSAGE
-    sel = fits(np.flatnonzero(otype == BLF_CAN_FD_MESSAGE), 84)
-    if len(sel):
-        o = body[sel]
-        chan[sel] = _uint(b, o, 2).astype(np.int64) - 1
-        f = b[o + 2]
-        cid = _uint(b, o + 4, 4)
-        fdf = b[o + 13]
-        valid = np.minimum(b[o + 14], 64)
+    sel = fits(otype == BLF_CAN_FD_MESSAGE, 84)
+    if count(sel):
+        chan[sel] = U(sel, 0, 2).astype(np.int64) - 1
+        f = R(sel, 2, 1)[:, 0]
+        cid = U(sel, 4, 4)
+        fdf = R(sel, 13, 1)[:, 0]
+        valid = np.minimum(R(sel, 14, 1)[:, 0], 64)
         arb[sel] = (cid & np.uint64(0x1FFFFFFF)).astype(np.uint32)
         flags[sel] = (np.where(cid & np.uint64(0x80000000), FLAG_EXT, 0) | np.where(f & 0x80, FLAG_RTR, 0)
                       | np.where(f & 0x01, FLAG_TX, 0) | np.where(fdf & 1, FLAG_FD, 0)
                       | np.where(fdf & 2, FLAG_BRS, 0) | np.where(fdf & 4, FLAG_ESI, 0)).astype(np.uint8)
         length[sel] = valid
-        data[sel, :64] = _rows(b, o + 20, 64) * (np.arange(64) < valid[:, None])
+        data[sel, :64] = R(sel, 20, 64) * (np.arange(64) < valid[:, None])
         keep[sel] = True
     # CAN_FD_MESSAGE_64
-    sel = fits(np.flatnonzero(otype == BLF_CAN_FD_MESSAGE_64), 40)
-    if len(sel):
+    sel = fits(otype == BLF_CAN_FD_MESSAGE_64, 40)
+    if count(sel):
+        sel = np.arange(nobj)[sel]
         o = body[sel]
         chan[sel] = b[o].astype(np.int64) - 1
         valid = b[o + 2].astype(np.int64)
@@ -384,7 +492,7 @@ def _parse_blf_objects(stream: bytes, start_s: float) -> tuple[FrameTable, list]
         data[sel, :64] = d * (np.arange(64) < avail[:, None])
         keep[sel] = True
 
-    rows = np.flatnonzero(keep)
+    rows = slice(None) if keep.all() else np.flatnonzero(keep)  # no copy when every object is a frame
     channel_ids = chan[rows]
     uniq = np.unique(channel_ids)
     remap = {int(c): k for k, c in enumerate(uniq)}
@@ -416,7 +524,27 @@ for _c in b"abcdef":
     _HEX[_c] = _c - 87
 for _c in b"ABCDEF":
     _HEX[_c] = _c - 55
+_HEX8 = np.where(_HEX >= 0, _HEX, 0xFF).astype(np.uint8)  # 0xFF: not a hex digit
 CAN_ERR_FLAG, CAN_ERR_BUSERROR = 0x20000000, 0x00000080
+
+
+def _distinct(v: np.ndarray) -> list[int]:
+    """Distinct values of a small non-negative int array (widths, lengths), ascending."""
+    v = np.asarray(v)
+    if not len(v):
+        return []
+    if v.min() < 0:
+        return [int(x) for x in np.unique(v)]
+    return [int(x) for x in np.flatnonzero(np.bincount(v))]
+
+
+def _distinct_pairs(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
+    if not len(a):
+        return []
+    key = np.asarray(a, np.int64) * 1024 + np.asarray(b, np.int64)
+    if key.min() < 0 or np.asarray(b).max() >= 1024:
+        return sorted(set(zip(np.asarray(a).tolist(), np.asarray(b).tolist())))
+    return [(int(k) // 1024, int(k) % 1024) for k in np.flatnonzero(np.bincount(key))]
 
 
 def _first_at_or_after(positions: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -457,17 +585,34 @@ def _read_candump(p: Path) -> ReadResult:
     has_dir = ok & (b[e2] == 32) & np.isin(b[e1], (ord("R"), ord("r"), ord("T"), ord("t")))
     is_tx = has_dir & np.isin(b[e1], (ord("T"), ord("t")))
     body_end = np.where(has_dir, ends - 2, ends)
-    close = _first_at_or_after(np.flatnonzero(b == ord(")")), starts, body_end)
-    ok &= close > 0
-    ok &= b[np.where(ok, close + 1, 0)] == 32
-    dot = _first_at_or_after(np.flatnonzero(b == ord(".")), starts, np.where(ok, close, starts))
-    ok &= dot > starts + 1
-    spaces = np.flatnonzero(b == 32)
-    sp2 = _first_at_or_after(spaces, close + 2, body_end)
-    ok &= sp2 > close + 2
-    hashes = np.flatnonzero(b == ord("#"))
-    h = _first_at_or_after(hashes, sp2 + 1, body_end)
-    ok &= h > sp2 + 1
+    close = dot = sp2 = h = None
+    tmpl = _candump_template(raw, starts, ends)
+    if tmpl is not None:
+        # Loggers write every line alike up to the '#': check the fixed positions of the
+        # first line's layout on every line instead of searching the whole buffer.
+        wi, wf, cw, iw = tmpl
+        c_t = starts + 2 + wi + wf
+        h_t = c_t + 3 + cw + iw
+        inside = ok & (h_t < body_end)
+        hs = np.where(inside, h_t, 0)
+        match = (inside & (b[np.where(inside, starts + 1 + wi, 0)] == ord(".")) & (b[np.where(inside, c_t, 0)] == ord(")"))
+                 & (b[np.where(inside, c_t + 1, 0)] == 32) & (b[np.where(inside, c_t + 2 + cw, 0)] == 32)
+                 & (b[hs] == ord("#")))
+        if match.sum() >= 0.95 * ok.sum():
+            ok &= match  # the few other lines take the per-line path
+            close, dot, sp2, h = c_t, starts + 1 + wi, c_t + 2 + cw, h_t
+    if close is None:
+        close = _first_at_or_after(np.flatnonzero(b == ord(")")), starts, body_end)
+        ok &= close > 0
+        ok &= b[np.where(ok, close + 1, 0)] == 32
+        dot = _first_at_or_after(np.flatnonzero(b == ord(".")), starts, np.where(ok, close, starts))
+        ok &= dot > starts + 1
+        spaces = np.flatnonzero(b == 32)
+        sp2 = _first_at_or_after(spaces, close + 2, body_end)
+        ok &= sp2 > close + 2
+        hashes = np.flatnonzero(b == ord("#"))
+        h = _first_at_or_after(hashes, sp2 + 1, body_end)
+        ok &= h > sp2 + 1
     fd = ok & (h + 1 < body_end) & (b[np.minimum(h + 1, n - 1)] == ord("#"))
     d0 = np.where(fd, h + 3, h + 1)
     ok &= d0 <= body_end
@@ -492,26 +637,30 @@ def _read_candump(p: Path) -> ReadResult:
     idig = (dot - starts - 1)[fast]
     fdig = (close - dot - 1)[fast]
     good = np.ones(len(fast), bool)
-    for (wi, wf) in set(zip(idig.tolist(), fdig.tolist())) if len(fast) else ():
+    for (wi, wf) in _distinct_pairs(idig, fdig):
         g = np.flatnonzero((idig == wi) & (fdig == wf))
         rows = fast[g]
-        chars = _rows(b, starts[rows] + 1, wi + 1 + wf).astype(np.int64) - 48
-        digits = np.delete(chars, wi, axis=1)
-        dig_ok = ((digits >= 0) & (digits <= 9)).all(axis=1) & (wi + wf <= 18)
-        pow10 = 10 ** np.arange(wi + wf - 1, -1, -1, dtype=np.int64)
-        value = (digits * pow10).sum(axis=1) if wi + wf <= 18 else np.zeros(len(rows), np.int64)
+        chars = _rows(b, starts[rows] + 1, wi + 1 + wf) - np.uint8(48)
+        digits = np.concatenate([chars[:, :wi], chars[:, wi + 1:]], axis=1)
+        dig_ok = (digits <= 9).all(axis=1) & (wi + wf <= 18)
+        value = np.zeros(len(rows), np.int64)
+        if wi + wf <= 18:  # exact: the decimal as an integer count of 10^-wf s
+            for k in range(wi + wf):
+                value *= 10
+                value += digits[:, k]
         t_s[rows] = value / float(10 ** wf)
         good[g] &= dig_ok
     # ids, grouped by hex width
     idw = (h - sp2 - 1)[fast]
-    for w in set(idw.tolist()):
+    for w in _distinct(idw):
         g = np.flatnonzero(idw == w)
         rows = fast[g]
-        nib = _HEX[_rows(b, sp2[rows] + 1, w)].astype(np.int64)
-        nib_ok = (nib >= 0).all(axis=1) & (w <= 8)
+        nib = _HEX8[_rows(b, sp2[rows] + 1, w)]
+        nib_ok = (nib != 0xFF).all(axis=1) & (w <= 8)
         val = np.zeros(len(rows), np.int64)
         for k in range(w):
-            val = (val << 4) | np.maximum(nib[:, k], 0)
+            val <<= 4
+            val |= nib[:, k] & 0x0F
         arb[rows] = (val & 0x1FFFFFFF).astype(np.uint32)
         flags[rows] |= np.uint8(FLAG_EXT) if w > 3 else np.uint8(0)
         err = (val & CAN_ERR_FLAG) != 0
@@ -525,22 +674,36 @@ def _read_candump(p: Path) -> ReadResult:
     flags[fast[is_tx[fast]]] |= np.uint8(FLAG_TX)
     # data, grouped by byte count
     nb = (dlen // 2)[fast]
-    for w in set(nb.tolist()):
+    for w in _distinct(nb):
         g = np.flatnonzero(nb == w)
         rows = fast[g]
         length[rows] = w
         if w == 0:
             continue
-        nib = _HEX[_rows(b, d0[rows], 2 * w)]
-        good[g] &= (nib >= 0).all(axis=1)
-        nib = np.maximum(nib, 0).astype(np.uint8)
-        data[rows, :w] = (nib[:, 0::2] << 4) | nib[:, 1::2]
+        nib = _HEX8[_rows(b, d0[rows], 2 * w)]
+        good[g] &= (nib != 0xFF).all(axis=1)
+        data[rows, :w] = (nib[:, 0::2] << 4) | (nib[:, 1::2] & 0x0F)
     # channels, grouped by token width
     cw = (sp2 - close - 2)[fast]
-    for w in set(cw.tolist()):
+    for w in _distinct(cw):
         g = np.flatnonzero(cw == w)
         rows = fast[g]
-        toks, inv = np.unique(_rows(b, close[rows] + 2, w), axis=0, return_inverse=True)
+        tok = _rows(b, close[rows] + 2, w)
+        if w <= 8:  # pack the token into one integer: a 1-D unique is fast
+            buf8 = np.zeros((len(rows), 8), np.uint8)
+            buf8[:, :w] = tok
+            packed = buf8.view("<u8").ravel()
+            # a log has a handful of channels: find them in a sample, check every line
+            guess = np.unique(packed[:: max(1, len(packed) // 4096)])
+            inv = np.full(len(packed), -1, np.int64)
+            if len(guess) <= 8:
+                for k, gv in enumerate(guess):
+                    inv[packed == gv] = k
+            if len(guess) > 8 or (inv < 0).any():
+                guess, inv = np.unique(packed, return_inverse=True)
+            toks = np.ascontiguousarray(guess, "<u8").view(np.uint8).reshape(-1, 8)[:, :w]
+        else:
+            toks, inv = np.unique(tok, axis=0, return_inverse=True)
         names = [bytes(t).decode("ascii", "replace") for t in toks]
         ids = []
         for nm in names:
@@ -582,10 +745,22 @@ def _read_candump(p: Path) -> ReadResult:
         # a last line without newline parsed cleanly: keep it, but say so
         problems.append(ReadProblem(f"line {nlines} (byte {int(starts[-1])})",
                                     "file does not end with a newline (truncated?); last line kept"))
-    rows = np.flatnonzero(valid)
+    rows = slice(None) if valid.all() else np.flatnonzero(valid)
     table = FrameTable(t_s[rows], arb[rows], flags[rows], length[rows], data[rows],
                        chan_tok[rows].astype(np.int16), channel_names)
     return ReadResult(table, str(p), "log", "numpy", problems)
+
+
+def _candump_template(raw: bytes, starts: np.ndarray, ends: np.ndarray):
+    """(integer digits, fraction digits, channel width, id width) of the first line, or None."""
+    import re
+
+    for i in range(min(len(starts), 5)):
+        line = raw[starts[i]:ends[i]]
+        m = re.match(rb"\((\d+)\.(\d+)\) (\S+) ([0-9A-Fa-f]+)#", line)
+        if m:
+            return len(m.group(1)), len(m.group(2)), len(m.group(3)), len(m.group(4))
+    return None
 
 
 def _parse_candump_line(line: str) -> tuple[float, int, int, bytes, object]:

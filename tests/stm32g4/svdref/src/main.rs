@@ -3,7 +3,7 @@
 //! (ARMv7-M layout). The stm32g4 crate is a dependency only so that cargo
 //! fetches its source for tests/stm32g4/svd_extract.py.
 use core::ptr::addr_of;
-use cortex_m::peripheral::{FPU, NVIC, SCB, SYST};
+use cortex_m::peripheral::{DCB, DWT, FPU, NVIC, SCB, SYST};
 
 fn line(p: &str, r: &str, a: usize) {
     println!("core {} {} 0x{:08x}", p, r, a);
@@ -30,5 +30,8 @@ fn main() {
         line("SYST", "RVR", addr_of!((*SYST::PTR).rvr) as usize);
         line("SYST", "CVR", addr_of!((*SYST::PTR).cvr) as usize);
         line("FPU", "FPCCR", addr_of!((*FPU::PTR).fpccr) as usize);
+        line("DWT", "CTRL", addr_of!((*DWT::PTR).ctrl) as usize);
+        line("DWT", "CYCCNT", addr_of!((*DWT::PTR).cyccnt) as usize);
+        line("DCB", "DEMCR", addr_of!((*DCB::PTR).demcr) as usize);
     }
 }

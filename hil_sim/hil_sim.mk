@@ -1,0 +1,21 @@
+# hil_sim/: the hardware-in-the-loop simulator (Python package acceldrive.sim in hil_sim/py,
+# rigs as URDF + TOML in hil_sim/rigs). The URDFs are generated from the seed's tables by
+# hil_sim/py/rigs_gen.py: `make sim-rigs` rewrites them, `sim-rigs-check` fails when stale.
+SIM_RIGS_GEN := $(PY) -m acceldrive.sim.rigs_gen
+
+.PHONY: sim-rigs sim-rigs-check bench-sim
+sim-rigs: setup
+	@$(SIM_RIGS_GEN)
+
+sim-rigs-check: setup
+	@$(SIM_RIGS_GEN) --check
+CHECK_TARGETS += sim-rigs-check
+
+# The simulator runs the firmware core through build/libacceldrive_host.so (firmware/firmware.mk puts
+# it in BUILD_ALL).
+
+# Real-time factor of the 10-DOF biped standing (lockstep, 10 kHz drives, 1 kHz host) against bare
+# pybullet stepping of the same model, and host-to-drive latency on the emulated bus, classic and FD.
+bench-sim: setup $(BUILD)/libacceldrive_host.so
+	@$(PY) tests/bench/bench_sim.py
+BENCH_TARGETS += bench-sim

@@ -1,0 +1,319 @@
+"""Emulated drive boards for flashing over CAN: application plus the project's CAN bootloader.
+
+The bootloader side follows firmware/bootloader/bl_core.c (state machine,
+checks, result codes) and bl_main.c (boot decision) as the protocol in
+protocol/acceldrive_v1.dbc (BlCmd 0x380, BlResp 0x3A0, BlData 0x3C0, BlDataFd
+0x3E0, each | node) defines it:
+  * states Idle -> (Erase) Erased -> (WriteBegin) Writing -> (WriteEnd) Verified;
+    Erase (BlKey 0xB007) allowed in every state and restarts the sequence;
+  * BlData byte 0 = BlSeq (0 after WriteBegin, +1 per frame), bytes 1.. image
+    bytes; double words are programmed when complete; WriteEnd pads the last one
+    with 0xFF, then checks the image (header magic and version, size within the
+    area, hardware type, CRC-32 over the image without the header's CRC field,
+    initial SP in RAM, Thumb reset vector inside the image);
+  * every BlCmd and BlData is answered by a BlResp; refused frames change
+    nothing but BlRefusedCnt; Boot (key) is refused unless the image is valid.
+Application side: answers Command EnterBootloader (CmdKey 0xB007) with a
+CommandAck, then "resets" into the bootloader, which announces itself
+(BlResp with BlRespOp 0); after an accepted Boot the application starts and
+sends its Identity frame (firmware version from the image header; the
+configured ``fw_version`` when the flash holds no valid image).
+
+Fault injection for the interrupted-flash tests: after ``cut_after_frames``
+frames received, the drive hears and says nothing for ``down_s`` seconds; then
+either it comes back as it was (``cut_mode="glitch"``: a loose connector) or it
+was power-cycled (``"reset"``: state lost, flash kept, the boot decision runs
+again: no valid image, so it stays in the bootloader and announces).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import zlib
+from dataclasses import dataclass, field
+
+import can
+
+from acceldrive.protocol import CMD_KEY, PROTOCOL
+
+BL_VERSION = 0x0100
+BL_HEADER_OFFSET, BL_IMAGE_MAGIC, BL_CRC_FIELD = 0x200, 0x4D494441, 0x200 + 28
+OP_ANNOUNCE, OP_HELLO, OP_ERASE, OP_WRITE_BEGIN, OP_WRITE_END, OP_BOOT, OP_INFO, OP_DATA = 0, 1, 2, 3, 4, 5, 6, 0x80
+(OK, BAD_STATE, BAD_KEY, OUT_OF_RANGE, BAD_SEQ, BAD_LENGTH, FLASH_ERROR, IMAGE_INVALID,
+ UNKNOWN_OP) = range(9)
+IDLE, ERASED, WRITING, VERIFIED = range(4)
+CMD_ENTER_BOOTLOADER = PROTOCOL.choice_value("Command", "Cmd", "EnterBootloader")
+
+
+@dataclass
+class BootDriveConfig:
+    node: int = 1
+    hw_type: int = 1  # DBC HwType: 1 Stm32G431, 2 Stm32G474
+    app_base: int = 0x08002000
+    app_size: int = 116 * 1024
+    page_size: int = 2048
+    ram_base: int = 0x20000010
+    ram_size: int = 32 * 1024 - 16
+    fw_version: tuple = (1, 0, 0)
+    listen_s: float = 0.2  # bl_main BL_LISTEN_US
+
+
+def image_check(cfg: BootDriveConfig, mem: bytes) -> tuple[bool, int]:
+    """(valid, crc) as bl_image_check()."""
+    magic, ver, size, hw = (int.from_bytes(mem[BL_HEADER_OFFSET + 4 * k:BL_HEADER_OFFSET + 4 * k + 4], "little")
+                            for k in range(4))
+    if magic != BL_IMAGE_MAGIC or ver != 1:
+        return False, 0
+    if size < BL_HEADER_OFFSET + 32 or size > cfg.app_size or hw != cfg.hw_type:
+        return False, 0
+    crc = zlib.crc32(mem[BL_CRC_FIELD + 4:size], zlib.crc32(mem[:BL_CRC_FIELD]))
+    if crc != int.from_bytes(mem[BL_CRC_FIELD:BL_CRC_FIELD + 4], "little"):
+        return False, crc
+    sp = int.from_bytes(mem[0:4], "little")
+    reset = int.from_bytes(mem[4:8], "little")
+    if sp <= cfg.ram_base or sp > cfg.ram_base + cfg.ram_size or sp & 3:
+        return False, crc
+    entry = reset & ~1
+    if not reset & 1 or entry < cfg.app_base + 8 or entry >= cfg.app_base + size:
+        return False, crc
+    return True, crc
+
+
+@dataclass
+class CanBootDrive:
+    cfg: BootDriveConfig = field(default_factory=BootDriveConfig)
+    cut_after_frames: int | None = None
+    down_s: float = 0.3
+    cut_mode: str = "glitch"
+
+    def __post_init__(self) -> None:
+        self.flash = bytearray(b"\xff") * self.cfg.app_size
+        self.erase_count = [0] * (self.cfg.app_size // self.cfg.page_size)
+        self.mode = "app"
+        self.frames_rx = 0
+        self.cuts = 0
+        self.down_until = 0.0
+        self.boots = 0
+        self.refused_total = 0
+        self.log: list = []
+        self._listen_until = 0.0
+        self._bl_reset()
+
+    # ---------------------------------------------------------------- bootloader state
+    def _bl_reset(self) -> None:
+        self.state = IDLE
+        self.seq = 0
+        self.refused_cnt = 0
+        self.buf = bytearray()
+        self.erased_bytes = 0
+        self.programmed = 0
+        self.write_off = 0
+        self.image_valid = image_check(self.cfg, bytes(self.flash))[0]
+
+    def _resp(self, op: int, result: int, value: int) -> can.Message:
+        return PROTOCOL.to_message("BlResp", {"BlRespOp": op, "BlResult": result, "BlState": self.state,
+                                              "BlImageValid": int(self.image_valid), "BlRefusedCnt": self.refused_cnt,
+                                              "BlValue": value & 0xFFFFFFFF}, node=self.cfg.node)
+
+    def _enter_bootloader(self, stay: bool) -> list:
+        """Reset into the bootloader (bl_main): announce; stay, or listen then start the app."""
+        self.mode = "bootloader"
+        self._bl_reset()
+        self._listen_until = 0.0 if (stay or not self.image_valid) else time.monotonic() + self.cfg.listen_s
+        return [self._resp(OP_ANNOUNCE, OK, (BL_VERSION << 16) | (self.cfg.hw_type << 8))]
+
+    def _start_app(self) -> list:
+        self.mode = "app"
+        self.boots += 1
+        major, minor, patch = self.cfg.fw_version
+        if image_check(self.cfg, bytes(self.flash))[0]:  # the application reports its own version
+            v = int.from_bytes(self.flash[BL_HEADER_OFFSET + 16:BL_HEADER_OFFSET + 20], "little")
+            major, minor, patch = v >> 16 & 0xFF, v >> 8 & 0xFF, v & 0xFF
+        return [PROTOCOL.to_message("Identity", {"ProtoMajor": 1, "ProtoMinor": 0, "FwMajor": major, "FwMinor": minor,
+                                                 "FwPatch": patch, "HwType": self.cfg.hw_type, "IdentUptime": 0},
+                                    node=self.cfg.node)]
+
+    def power_cycle(self) -> list:
+        return self._enter_bootloader(stay=False)
+
+    def tick(self) -> list:
+        """Time-driven behaviour: the end of a link cut, the end of the listen window."""
+        now = time.monotonic()
+        out = []
+        if self.down_until and now >= self.down_until:
+            self.down_until = 0.0
+            if self.cut_mode == "reset":
+                out += self.power_cycle()
+        if self.mode == "bootloader" and self._listen_until and now >= self._listen_until:
+            self._listen_until = 0.0
+            out += self._start_app()
+        return out
+
+    # ---------------------------------------------------------------- frames
+    def handle(self, msg: can.Message) -> list:
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            return []
+        if (msg.arbitration_id & 0x1F) != self.cfg.node:
+            return []
+        if self.down_until:
+            return []
+        self.frames_rx += 1
+        if self.cut_after_frames is not None and self.frames_rx > self.cut_after_frames:
+            self.cut_after_frames = None
+            self.cuts += 1
+            self.down_until = time.monotonic() + self.down_s
+            return []
+        base = msg.arbitration_id & 0x7E0
+        if self.mode == "app":
+            if base == PROTOCOL.frame_id("Command", 0) and len(msg.data) == 8:
+                d = PROTOCOL.decode_frame(msg).values
+                if d["Cmd"] == CMD_ENTER_BOOTLOADER:
+                    ok = d["CmdKey"] == CMD_KEY
+                    ack = PROTOCOL.to_message("CommandAck", {"AckCmd": d["Cmd"], "AckResult": 0 if ok else 2,
+                                                             "AckState": 5 if ok else 2}, node=self.cfg.node)
+                    self.log.append(("EnterBootloader", "ok" if ok else "bad key"))
+                    return [ack] + (self._enter_bootloader(stay=True) if ok else [])
+            return []
+        # bootloader
+        self._listen_until = 0.0 if base in (0x380, 0x3C0, 0x3E0) else self._listen_until
+        if base == PROTOCOL.frame_id("BlCmd", 0):
+            op = msg.data[0] if len(msg.data) else 0
+            if len(msg.data) != 8:
+                result, value = BAD_LENGTH, 0
+            else:
+                v = PROTOCOL.decode(msg.arbitration_id, bytes(msg.data)).values
+                result, value = self._cmd(v["BlOp"], v["BlKey"], v["BlArg"])
+                op = v["BlOp"]
+        elif base in (PROTOCOL.frame_id("BlData", 0), PROTOCOL.frame_id("BlDataFd", 0)):
+            op = OP_DATA
+            mx = 8 if base == PROTOCOL.frame_id("BlData", 0) else 64
+            if not 2 <= len(msg.data) <= mx:
+                result, value = BAD_LENGTH, self.write_off
+            else:
+                result, value = self._data(msg.data[0], bytes(msg.data[1:]))
+        else:
+            return []
+        if result != OK:
+            self.refused_cnt = (self.refused_cnt + 1) & 0xFF
+            self.refused_total += 1
+        out = [self._resp(op, result, value)]
+        if op == OP_BOOT and result == OK:
+            out += self._start_app()
+        return out
+
+    def _flush(self) -> bool:
+        if self.programmed + 8 > self.erased_bytes:
+            return False
+        old = self.flash[self.programmed:self.programmed + 8]
+        if old != b"\xff" * 8:
+            return False  # programming a double word that is not erased
+        self.flash[self.programmed:self.programmed + 8] = self.buf
+        self.programmed += 8
+        self.buf = bytearray()
+        return True
+
+    def _data(self, seq: int, payload: bytes) -> tuple[int, int]:
+        if self.state != WRITING:
+            return BAD_STATE, self.write_off
+        if seq != self.seq:
+            return BAD_SEQ, self.write_off
+        if self.write_off + len(payload) > self.erased_bytes:
+            return OUT_OF_RANGE, self.write_off
+        for b in payload:
+            self.buf.append(b)
+            if len(self.buf) == 8 and not self._flush():
+                self.state = IDLE
+                return FLASH_ERROR, self.write_off
+        self.write_off += len(payload)
+        self.seq = (self.seq + 1) & 0xFF
+        return OK, self.write_off
+
+    def _cmd(self, op: int, key: int, arg: int) -> tuple[int, int]:
+        c = self.cfg
+        if op == OP_HELLO:
+            return OK, (BL_VERSION << 16) | (c.hw_type << 8)
+        if op == OP_INFO:
+            return OK, c.app_size
+        if op == OP_ERASE:
+            if key != CMD_KEY:
+                return BAD_KEY, 0
+            nbytes = c.app_size if arg == 0 else arg
+            if nbytes > c.app_size:
+                return OUT_OF_RANGE, 0
+            pages = -(-nbytes // c.page_size)
+            self.state, self.image_valid = IDLE, False
+            self.erased_bytes = self.programmed = self.write_off = 0
+            self.buf = bytearray()
+            for p in range(pages):
+                self.flash[p * c.page_size:(p + 1) * c.page_size] = b"\xff" * c.page_size
+                self.erase_count[p] += 1
+                self.erased_bytes = (p + 1) * c.page_size
+            self.state = ERASED
+            self.log.append(("Erase", pages))
+            return OK, self.erased_bytes
+        if op == OP_WRITE_BEGIN:
+            if self.state not in (ERASED, WRITING):
+                return BAD_STATE, self.write_off
+            if arg & 7 or arg < self.programmed or arg >= self.erased_bytes:
+                return OUT_OF_RANGE, self.write_off
+            self.buf = bytearray()
+            self.programmed = self.write_off = arg
+            self.seq = 0
+            self.state = WRITING
+            self.log.append(("WriteBegin", arg))
+            return OK, self.write_off
+        if op == OP_WRITE_END:
+            if self.state != WRITING:
+                return BAD_STATE, self.write_off
+            if arg != self.write_off:
+                return OUT_OF_RANGE, self.write_off
+            if self.buf:
+                self.buf += b"\xff" * (8 - len(self.buf))
+                if not self._flush():
+                    self.state = IDLE
+                    return FLASH_ERROR, self.write_off
+            self.image_valid, crc = image_check(c, bytes(self.flash))
+            self.state = VERIFIED if self.image_valid else IDLE
+            return (OK if self.image_valid else IMAGE_INVALID), crc
+        if op == OP_BOOT:
+            if key != CMD_KEY:
+                return BAD_KEY, 0
+            self.image_valid, crc = image_check(c, bytes(self.flash))
+            return (OK if self.image_valid else IMAGE_INVALID), crc
+        return UNKNOWN_OP, 0
+
+
+class CanBootBus:
+    """Drives on a python-can virtual bus, served from a thread; a context manager."""
+
+    def __init__(self, drives: list[CanBootDrive], channel: str = "acceldrive-flash") -> None:
+        self.drives = drives
+        self.bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+        self.sent: list = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, name="can-bootloaders", daemon=True)
+
+    def __enter__(self) -> "CanBootBus":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.bus.shutdown()
+
+    def _send(self, msgs: list) -> None:
+        for m in msgs:
+            self.bus.send(m)
+            self.sent.append(m)
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            for d in self.drives:
+                self._send(d.tick())
+            msg = self.bus.recv(timeout=0.005)
+            if msg is None:
+                continue
+            for d in self.drives:
+                self._send(d.handle(msg))

@@ -1,0 +1,139 @@
+"""Fault injection scripted in time.
+
+A ``FaultSchedule`` is a list of ``Fault`` events, each active on
+[start_s, start_s + duration_s) (``duration_s = 0`` for one-shot events). It
+can be built in Python or read from a TOML file of ``[[fault]]`` tables::
+
+    [[fault]]
+    kind = "frame_loss"        # see KINDS
+    start_s = 2.0
+    duration_s = 0.5
+    ids = [0x040]              # optional: only these CAN ids (default: all)
+    every = 1                  # lose every n-th matching frame (1 = all)
+
+Kinds and their fields (``joint`` is the rig's joint name or index):
+
+* ``actuator_breakdown`` joint: the joint's torque is zero while active.
+* ``encoder_counts`` joint, counts: one-shot burst of extra (+) or missing (-) counts.
+* ``encoder_stuck`` joint: the counter freezes while active.
+* ``frame_loss`` ids, every: frames on the wire reach nobody.
+* ``frame_delay`` ids, delay_s: frames reach their receivers delay_s late.
+* ``frame_duplicate`` ids: frames are received twice.
+* ``drive_reboot`` joint: one-shot reset of the drive (as after a Reboot command).
+* ``host_silent``: the host's frames are not put on the bus while active (the
+  lockstep clock still advances on them). The drives then send no feedback, so
+  this suits hosts that keep their own cycle timer (real-time pacing); a host
+  that waits for feedback in lockstep is silenced by stopping it instead (the
+  simulator reports one timeout, then runs on: ``host_absent_cycles``).
+* ``inject_frame`` ids (one id), data (hex string or bytes), period_s: a foreign node
+  sends this frame at start_s and every period_s while active (garbage frames,
+  a babbling node).
+* ``disturbance`` joint, torque_Nm: added at the amplifier input as the current
+  torque_Nm / kt (the seed's "virtual disturbance ... given with adding a
+  current input").
+
+Every event applied is listed in the run summary.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from acceldrive.sim.bus import Delivery
+from acceldrive.sim.rig import RigError
+
+KINDS = ("actuator_breakdown", "encoder_counts", "encoder_stuck", "frame_loss", "frame_delay", "frame_duplicate",
+         "drive_reboot", "host_silent", "disturbance", "inject_frame")
+
+
+@dataclass
+class Fault:
+    kind: str
+    start_s: float
+    duration_s: float = 0.0
+    joint: int | str | None = None
+    counts: int = 0
+    ids: tuple[int, ...] = ()
+    every: int = 1
+    delay_s: float = 0.0
+    torque_Nm: float = 0.0
+    data: bytes | str = b""
+    period_s: float = 0.0
+    _matched: int = field(default=0, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"fault kind {self.kind!r} not in {KINDS}")
+        if self.start_s < 0 or self.duration_s < 0:
+            raise ValueError(f"fault {self.kind}: start_s and duration_s must be >= 0")
+        if self.every < 1:
+            raise ValueError(f"fault {self.kind}: every must be >= 1")
+        if isinstance(self.data, str):
+            self.data = bytes.fromhex(self.data)
+        if self.kind == "inject_frame" and (len(self.ids) != 1 or len(self.data) > 64):
+            raise ValueError("fault inject_frame: give exactly one id in ids and at most 64 data bytes")
+
+    def active(self, t_s: float) -> bool:
+        return self.start_s <= t_s < self.start_s + self.duration_s
+
+    def matches(self, can_id: int) -> bool:
+        return not self.ids or can_id in self.ids
+
+
+class FaultSchedule:
+    def __init__(self, faults: list[Fault] | None = None) -> None:
+        self.faults = sorted(faults or [], key=lambda f: f.start_s)
+        self.log: list[dict] = []
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "FaultSchedule":
+        path = Path(path)
+        try:
+            doc = tomllib.loads(path.read_text())
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise RigError(f"{path.name}: {exc}") from None
+        faults = []
+        allowed = {"kind", "start_s", "duration_s", "joint", "counts", "ids", "every", "delay_s", "torque_Nm", "data",
+                   "period_s"}
+        for i, t in enumerate(doc.get("fault", [])):
+            extra = set(t) - allowed
+            if extra:
+                raise RigError(f"{path.name}: fault[{i}].{sorted(extra)[0]}: unknown field")
+            try:
+                kw = dict(t)
+                if "ids" in kw:
+                    kw["ids"] = tuple(int(x) for x in kw["ids"])
+                faults.append(Fault(**kw))
+            except (TypeError, ValueError) as exc:
+                raise RigError(f"{path.name}: fault[{i}]: {exc}") from None
+        return cls(faults)
+
+    def frame_filter(self) -> "Callable[[Delivery], list[Delivery]] | None":
+        """A bus frame filter for the frame faults (bus.CanBusModel.frame_filter)."""
+        frame_faults = [f for f in self.faults if f.kind in ("frame_loss", "frame_delay", "frame_duplicate")]
+
+        def filt(d: Delivery) -> list[Delivery]:
+            t_s = d.t_ns * 1e-9
+            out = [d]
+            for f in frame_faults:
+                if not f.active(t_s) or not f.matches(d.msg.arbitration_id):
+                    continue
+                f._matched += 1
+                if f._matched % f.every:
+                    continue
+                if f.kind == "frame_loss":
+                    return []
+                if f.kind == "frame_delay":
+                    out = [Delivery(x.t_ns + int(round(f.delay_s * 1e9)), x.submit_ns, x.start_ns, x.src, x.msg)
+                           for x in out]
+                elif f.kind == "frame_duplicate":
+                    out = out + [Delivery(x.t_ns, x.submit_ns, x.start_ns, x.src, x.msg) for x in out]
+            return out
+
+        return filt if frame_faults else None
+
+    def active(self, kind: str, t_s: float) -> list[Fault]:
+        return [f for f in self.faults if f.kind == kind and f.active(t_s)]

@@ -1,0 +1,496 @@
+"""The hardware-in-the-loop simulator: rig physics, emulated drives, bus and host link, in lockstep.
+
+One physics step (dt_s, default 100 us) is one fast tick of every drive:
+
+    1. joint states from pybullet -> encoder model -> counts
+    2. drive core (one batched C call for all drives): counts -> current references
+    3. frames the drives queued go on the bus at this step's time
+    4. amplifier/motor model: currents -> joint torques -> pybullet (re-sent every step)
+    5. pybullet steps; the bus runs to the end of the step; frames that finished
+       reach the drives (before their next tick) or wait for the host.
+
+Every host cycle (``host.period_s``, default 1 ms = 10 steps), at its start t_k:
+
+    a. the frames that reached the host during (t_{k-1}, t_k] are published to
+       it, each stamped with the bus time of its end of transmission;
+    b. LOCKSTEP (default): the simulator waits for the host's batch of this
+       cycle: a Sync frame and, after it, one reference frame for every group
+       the host referenced in its previous batch (frames before the Sync, such
+       as commands or parameter requests, belong to the batch too; a second
+       Sync starts the next batch). When a host starts referencing a group,
+       its first reference comes after a batch closed on its Sync, so it goes
+       on the bus with the next cycle, once; from then on the host's Sync and
+       references share their cycle. Nothing here depends on wall time, so
+       runs repeat exactly, up to the first timeout. Protocol v1 has the host send Sync first
+       in each cycle, which is what this rule relies on. A batch that is not
+       complete within ``host_timeout_s`` of wall time is a reported timeout
+       and the cycle goes on with what arrived; the host is then taken as
+       absent and later cycles do not wait until a Sync arrives again
+       (``host_absent_cycles``). REALTIME: whatever the host has
+       sent by then is taken, and the loop sleeps to keep wall time with
+       simulated time;
+    c. the batch goes on the bus at t_k from the host's node.
+
+The simulator owns the clock, so a lockstep run depends only on the frames
+exchanged: repeated runs are bit-identical (tests/sim/test_determinism.py).
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import can
+import numpy as np
+
+from acceldrive.protocol import PROTOCOL, REF_FORMS, ProtocolError
+from acceldrive.sim.bus import CanBusModel, Delivery
+from acceldrive.sim.drives import DriveEmulation
+from acceldrive.sim.encoder import EncoderBank
+from acceldrive.sim.faults import FaultSchedule
+from acceldrive.sim.hostlink import HostLink
+from acceldrive.sim.motor import MotorBank
+from acceldrive.sim.rig import Rig
+from acceldrive.sim.world import PhysicsWorld
+
+REF_BASES = {PROTOCOL.frame_id(f, 0): f for f in REF_FORMS}
+NODE_MASK = 0x1F
+
+
+class TimeMode(enum.Enum):
+    LOCKSTEP = "lockstep"
+    REALTIME = "realtime"
+
+
+@dataclass
+class SimOptions:
+    time_mode: TimeMode = TimeMode.LOCKSTEP
+    host_timeout_s: float = 2.0  # lockstep: wall time to wait for a host batch
+    record_path: Path | None = None  # .blf (default) or .log (candump); None = no bus log
+    trace: bool = True  # per-host-cycle signal record (for plots and tests)
+    trace_drives: bool = True  # include the drives' internal state (adh_status: ~10 us per drive and cycle)
+    trace_fast: bool = False  # also applied current at every physics step
+    progress: bool | None = None  # tqdm bar; None = only for runs longer than 5 s simulated
+    # Drives of a real robot do not power up on the same microsecond: drive k boots k * this many ticks
+    # after drive 0 (before the run, the mechanism held still), so their 10 Hz heartbeats and 1 Hz
+    # identities do not all land in the same host cycle. 0 = all at once.
+    power_up_stagger_ticks: int = 7
+    channel_name: str = "bus0"  # channel written into the log
+
+
+@dataclass
+class Trace:
+    t_s: list[float] = field(default_factory=list)
+    pos_rad: list[np.ndarray] = field(default_factory=list)  # joint, true
+    vel_rad_s: list[np.ndarray] = field(default_factory=list)  # joint, true
+    cur_ref_A: list[np.ndarray] = field(default_factory=list)  # drive output
+    cur_A: list[np.ndarray] = field(default_factory=list)  # applied (after clamp, hold)
+    tau_joint_Nm: list[np.ndarray] = field(default_factory=list)
+    drive_vel_rad_s: list[np.ndarray] = field(default_factory=list)  # drive's motor-side estimate
+    drive_tau_dis_Nm: list[np.ndarray] = field(default_factory=list)
+    drive_tau_reac_Nm: list[np.ndarray] = field(default_factory=list)
+    drive_state: list[np.ndarray] = field(default_factory=list)
+    sensors_N: list[np.ndarray] = field(default_factory=list)
+    base_pos_m: list[tuple[float, ...]] = field(default_factory=list)
+    fast_cur_A: list[np.ndarray] = field(default_factory=list)  # every physics step (trace_fast)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {}
+        for k, v in self.__dict__.items():
+            if v:
+                out[k] = np.array(v)
+        return out
+
+
+class Simulator:
+    """One rig, its drives, one bus and one host link."""
+
+    def __init__(self, rig: Rig, client: int, link: HostLink, options: SimOptions | None = None,
+                 faults: FaultSchedule | None = None) -> None:
+        self.rig = rig
+        self.link = link
+        self.opt = options or SimOptions()
+        self.faults = faults or FaultSchedule()
+        self.world = PhysicsWorld(rig, client)
+        n = len(rig.joints)
+        self.n = n
+        gear = np.array([j.motor.gear_ratio for j in rig.joints])
+        self.encoders = EncoderBank([j.encoder for j in rig.joints], gear, seed=rig.seed)
+        self.motors = MotorBank([j.motor for j in rig.joints])
+        self.drives = DriveEmulation(rig)
+        self.bus = CanBusModel(rig.bus, n + 2)
+        self.host_node = n  # bus node index of the host adapter
+        self.foreign_node = n + 1  # a third party on the bus (fault inject_frame)
+        self._inject = [f for f in self.faults.faults if f.kind == "inject_frame"]
+        dt_s = rig.physics.dt_s
+        self._fault_steps = [(f, int(round(f.start_s / dt_s)), int(round((f.start_s + f.duration_s) / dt_s)))
+                             for f in self.faults.faults
+                             if f.kind not in ("inject_frame", "frame_loss", "frame_delay", "frame_duplicate",
+                                               "host_silent")]
+        self.frames_injected = 0
+        self.bus.frame_filter = self.faults.frame_filter()
+        self.dt_ns = int(round(rig.physics.dt_s * 1e9))
+        self.steps_per_cycle = rig.steps_per_host_cycle
+        self.step_index = 0
+        self.trace = Trace()
+        self._to_host: list[can.Message] = []
+        self._carry: list[can.Message] = []
+        self._expected_groups: set[int] = set()
+        self._logger: can.Listener | None = None
+        if self.opt.record_path is not None:
+            path = Path(self.opt.record_path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._logger = can.Logger(str(path))
+        # counters and latencies (ns) for the summary
+        self.host_cycles = 0
+        self.host_timeouts: list[int] = []  # host cycle numbers
+        self.host_absent = False
+        self.host_absent_cycles = 0  # cycles run without waiting after a timeout
+        self.host_frames_in = 0
+        self.host_frames_dropped_silent = 0
+        self.host_frames_to_host = 0
+        self.drive_rejects = 0
+        self.latency_ns: dict[str, list[int]] = {}
+        self._lat_lists: dict[tuple[bool, bool, int], list[int]] = {}
+        self.tick_latency_ns: list[int] = []  # host frame submit -> first drive tick that sees it
+        self.fault_log: list[dict[str, Any]] = []
+        self.wall_s = 0.0
+        self._t_wall0: float | None = None
+        self._ext = bool(rig.external_forces or rig.impulses)
+        self._sensors = bool(rig.force_sensors)
+        self._powered = False
+        self.host_step: Callable[[], None] | None = None
+
+    # ---- public --------------------------------------------------------------------------------
+    @property
+    def t_s(self) -> float:
+        return self.step_index * self.dt_ns * 1e-9
+
+    def run(self, duration_s: float) -> dict[str, Any]:
+        """Run ``duration_s`` more of simulated time (runs continue where the last ended); return ``summary()``."""
+        steps = int(round(duration_s * 1e9 / self.dt_ns))
+        progress = self.opt.progress if self.opt.progress is not None else duration_s > 5.0
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=round(duration_s, 3), unit="s sim", leave=False,
+                       bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]")
+        t0 = time.perf_counter()
+        if self._t_wall0 is None:
+            self._t_wall0 = t0
+        if self.step_index == 0 and not self._powered:
+            self._power_up()
+        end = self.step_index + steps
+        while self.step_index < end:
+            if self.step_index % self.steps_per_cycle == 0:
+                self._host_cycle()
+                if bar is not None and self.host_cycles % 100 == 0:
+                    bar.update(round(self.t_s - bar.n, 3))
+            self._step()
+        self.wall_s += time.perf_counter() - t0
+        if bar is not None:
+            bar.close()
+        return self.summary()
+
+    def close(self) -> None:
+        if self._logger is not None:
+            self._logger.stop()
+            self._logger = None
+
+    def _power_up(self) -> None:
+        """Staggered drive boot before t = 0 with the shafts at rest; boot frames go on the bus at t = 0."""
+        self._powered = True
+        stagger = self.opt.power_up_stagger_ticks
+        if stagger <= 0 or self.n == 1:
+            return
+        pos, _ = self.world.joint_state()
+        counts = self.encoders.counts(pos, 0.0)
+        boot_frames: list[tuple[int, can.Message]] = []
+        for tick in range(stagger * (self.n - 1) + 1):
+            powered = tick // stagger  # drives 0..powered are on
+            if tick % stagger == 0 and tick > 0:
+                self.drives.reboot(powered)
+            self.drives.step(counts)
+            # frames of drives not yet powered never happened
+            boot_frames += [(d, m) for d, m in self.drives.pop_tx() if d <= powered]
+        for drive, msg in boot_frames:
+            self.bus.submit(drive, msg, 0)
+
+    # ---- one physics step = one drive tick ------------------------------------------------------
+    def _step(self) -> None:
+        k = self.step_index
+        t_ns = k * self.dt_ns
+        t_s = t_ns * 1e-9
+        if self._fault_steps:
+            self._apply_faults(k, t_s)
+        if self._inject:
+            self._inject_frames(t_ns)
+        pos, vel = self.world.joint_state()
+        counts = self.encoders.counts(pos, t_s)
+        cur_ref = self.drives.step(counts)
+        for drive, msg in self.drives.pop_tx():
+            self.bus.submit(drive, msg, t_ns)
+        tau = self.motors.torque(cur_ref, vel, pos)
+        self.world.apply_torques(tau)
+        if self._ext:
+            self.world.apply_external(t_s)
+        self.world.step()
+        if self.opt.trace_fast:
+            self.trace.fast_cur_A.append(self.motors.i_A.copy())
+        t_next = t_ns + self.dt_ns
+        for d in self.bus.advance(t_next):
+            self._deliver(d, t_next)
+        self.step_index = k + 1
+        if self.opt.trace and (k + 1) % self.steps_per_cycle == 0:
+            self._record(t_next * 1e-9, cur_ref)
+
+    def _deliver(self, d: Delivery, t_next_ns: int) -> None:
+        msg = d.msg
+        src = d.src
+        to_host = src != self.host_node  # drives' and foreign frames reach the host
+        stamped = None
+        if to_host or self._logger is not None:
+            stamped = can.Message(timestamp=d.t_ns * 1e-9, arbitration_id=msg.arbitration_id, data=msg.data,
+                                  is_extended_id=False, is_fd=msg.is_fd, bitrate_switch=msg.bitrate_switch,
+                                  channel=self.opt.channel_name, is_rx=True)
+            if self._logger is not None:
+                self._logger.on_message_received(stamped)
+        key = (src == self.host_node, src < self.n, msg.arbitration_id)
+        lat = self._lat_lists.get(key)
+        if lat is None:
+            prefix = "h2d:" if key[0] else ("d2h:" if key[1] else "foreign:")
+            lat = self.latency_ns.setdefault(prefix + self._name(msg.arbitration_id), [])
+            self._lat_lists[key] = lat
+        lat.append(d.t_ns - d.submit_ns)
+        if to_host:
+            self._to_host.append(stamped)
+            if src < self.n:
+                return  # a drive's frame: drives do not listen to each other
+        else:
+            self.tick_latency_ns.append(t_next_ns - d.submit_ns)  # the drives take it before their next tick
+        self.drive_rejects += self.drives.rx_all(msg)
+
+    _names: dict[int, str] = {}
+
+    @classmethod
+    def _name(cls, can_id: int) -> str:
+        name = cls._names.get(can_id)
+        if name is None:
+            try:
+                name = PROTOCOL.split_id(can_id)[0]
+            except ProtocolError:
+                name = f"unknown-0x{can_id:03X}"
+            cls._names[can_id] = name
+        return name
+
+    def _record(self, t_s: float, cur_ref: np.ndarray) -> None:
+        tr = self.trace
+        pos, vel = self.world.joint_state()
+        tr.t_s.append(t_s)
+        tr.pos_rad.append(pos)
+        tr.vel_rad_s.append(vel)
+        tr.cur_ref_A.append(np.array(cur_ref, dtype=float))
+        tr.cur_A.append(self.motors.i_A.copy())
+        tr.tau_joint_Nm.append(self.motors.tau_joint_Nm.copy())
+        if self.opt.trace_drives:
+            st = self.drives.status_arrays()
+            tr.drive_vel_rad_s.append(st["vel_rad_s"])
+            tr.drive_tau_dis_Nm.append(st["tau_dis_Nm"])
+            tr.drive_tau_reac_Nm.append(st["tau_reac_Nm"])
+            tr.drive_state.append(st["state"])
+        if self._sensors:
+            tr.sensors_N.append(self.world.sensor_forces())
+        if not self.rig.fixed_base:
+            tr.base_pos_m.append(self.world.base_pose()[0])
+
+    # ---- host cycle -------------------------------------------------------------------------------
+    def _host_cycle(self) -> None:
+        t_ns = self.step_index * self.dt_ns
+        if self._to_host:
+            self.link.publish(self._to_host)
+            self.host_frames_to_host += len(self._to_host)
+            self._to_host = []
+        if self.host_step is not None:
+            self.host_step()  # a host run in this thread (harness host="inline")
+        batch = self._collect_lockstep() if self.opt.time_mode is TimeMode.LOCKSTEP else self._collect_realtime(t_ns)
+        self.host_cycles += 1
+        silent = bool(self.faults.faults) and bool(self.faults.active("host_silent", t_ns * 1e-9))
+        for msg in batch:
+            self.host_frames_in += 1
+            if silent:
+                self.host_frames_dropped_silent += 1
+                continue
+            m = can.Message(arbitration_id=msg.arbitration_id, data=bytes(msg.data), is_extended_id=False,
+                            is_fd=bool(msg.is_fd) and self.bus._fd, bitrate_switch=bool(msg.bitrate_switch),
+                            timestamp=t_ns * 1e-9)
+            self.bus.submit(self.host_node, m, t_ns)
+
+    def _collect_lockstep(self) -> list[can.Message]:
+        batch: list[can.Message] = []
+        sync_seen = False
+        groups: set[int] = set()  # groups referenced after this batch's Sync
+        learned: set[int] = set()  # groups referenced anywhere in this batch
+        expected = self._expected_groups
+        # After a timeout the host is taken as absent: cycles poll without waiting until a Sync comes back.
+        wait_s = 0.0 if self.host_absent else self.opt.host_timeout_s
+        deadline = time.monotonic() + wait_s
+        while True:
+            if sync_seen and expected <= groups:
+                break
+            if self._carry:
+                msg = self._carry.pop(0)
+            else:
+                msg = self.link.receive(max(0.0, deadline - time.monotonic()))
+            if msg is None:
+                if self.host_absent:
+                    self.host_absent_cycles += 1
+                else:
+                    self.host_timeouts.append(self.host_cycles)
+                    self.host_absent = True
+                break
+            cid = msg.arbitration_id
+            if cid == 0:
+                if sync_seen:
+                    self._carry.insert(0, msg)
+                    break
+                sync_seen = True
+                self.host_absent = False
+            elif (cid & ~NODE_MASK) in REF_BASES:
+                learned.add(cid & NODE_MASK)
+                if sync_seen:
+                    groups.add(cid & NODE_MASK)
+            batch.append(msg)
+        self._expected_groups = learned
+        return batch
+
+    def _collect_realtime(self, t_ns: int) -> list[can.Message]:
+        assert self._t_wall0 is not None
+        lag = (t_ns * 1e-9) - (time.perf_counter() - self._t_wall0)
+        if lag > 0:
+            time.sleep(lag)
+        batch = list(self._carry)
+        self._carry = []
+        while True:
+            msg = self.link.receive(0.0)
+            if msg is None:
+                return batch
+            batch.append(msg)
+
+    # ---- faults -----------------------------------------------------------------------------------
+    def _apply_faults(self, k: int, t_s: float) -> None:
+        """Faults by step index: fault f is active on steps [start, end) (times rounded to steps)."""
+        for f, start, end in self._fault_steps:
+            if k == start:
+                self.fault_log.append({"t_s": round(t_s, 6), "kind": f.kind, "joint": f.joint,
+                                       "duration_s": f.duration_s})
+                if f.kind == "encoder_counts":
+                    self.encoders.inject_counts(self._joint(f.joint), f.counts)
+                elif f.kind == "drive_reboot":
+                    self.drives.reboot(self._joint(f.joint))
+        broken = np.zeros(self.n, dtype=bool)
+        stuck = np.zeros(self.n, dtype=bool)
+        i_dist = np.zeros(self.n)
+        for f, start, end in self._fault_steps:
+            if not start <= k < end:
+                continue
+            if f.kind == "actuator_breakdown":
+                broken[self._joints_of(f.joint)] = True
+            elif f.kind == "encoder_stuck":
+                stuck[self._joints_of(f.joint)] = True
+            elif f.kind == "disturbance":
+                j = self._joint(f.joint)
+                i_dist[j] += f.torque_Nm / self.motors.kt[j]
+        self.motors.broken = broken
+        self.encoders.stuck = stuck
+        self.motors.i_dist_A = i_dist
+
+    def _joints_of(self, joint: int | str | None) -> list[int]:
+        """A joint, or every joint when the fault names none."""
+        return list(range(self.n)) if joint is None else [self._joint(joint)]
+
+    def _inject_frames(self, t_ns: int) -> None:
+        for f in self._inject:
+            start_ns = int(round(f.start_s * 1e9))
+            end_ns = start_ns + int(round(f.duration_s * 1e9))
+            period_ns = int(round(f.period_s * 1e9)) or self.dt_ns
+            if start_ns <= t_ns < max(end_ns, start_ns + 1) and (t_ns - start_ns) % period_ns == 0:
+                data = bytes(f.data)
+                fd = self.bus._fd and len(data) > 8
+                self.bus.submit(self.foreign_node, can.Message(arbitration_id=f.ids[0], data=data, is_extended_id=False,
+                                                               is_fd=fd, bitrate_switch=fd), t_ns)
+                self.frames_injected += 1
+
+    def _joint(self, joint: int | str | None) -> int:
+        if isinstance(joint, int):
+            if not 0 <= joint < self.n:
+                raise ValueError(f"fault joint index {joint} outside 0..{self.n - 1}")
+            return joint
+        if joint is None:
+            raise ValueError("this fault needs a joint")
+        return self.rig.joint_index(joint)
+
+    # ---- summary ----------------------------------------------------------------------------------
+    def summary(self) -> dict[str, Any]:
+        t_sim = self.t_s
+        lat = {}
+        for name, v in sorted(self.latency_ns.items()):
+            a = np.array(v) * 1e-3
+            lat[name] = {"frames": int(a.size), "min_us": float(a.min()), "mean_us": float(a.mean()),
+                         "p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)),
+                         "max_us": float(a.max())}
+        st = self.bus.stats
+        drives = self.drives.status_list()
+        return {
+            "rig": self.rig.name,
+            "rig_file": str(self.rig.toml_path),
+            "time_mode": self.opt.time_mode.value,
+            "sim_time_s": round(t_sim, 9),
+            "physics_dt_s": self.rig.physics.dt_s,
+            "host_period_s": self.rig.host_period_s,
+            "steps": self.step_index,
+            "host_cycles": self.host_cycles,
+            "host_timeouts": len(self.host_timeouts),
+            "host_timeout_cycles": self.host_timeouts[:50],
+            "host_absent_cycles": self.host_absent_cycles,
+            "host_frames_in": self.host_frames_in,
+            "host_frames_dropped_host_silent": self.host_frames_dropped_silent,
+            "frames_to_host": self.host_frames_to_host,
+            "drive_frame_rejects": self.drive_rejects,
+            "frames_injected": self.frames_injected,
+            "bus": {"mode": self.rig.bus.mode.value, "nominal_bps": self.rig.bus.nominal_bps,
+                    "data_bps": self.rig.bus.data_bps, "stuffing": self.rig.bus.stuffing.value,
+                    "frames": st.frames, "load": round(self.bus.load(self.step_index * self.dt_ns), 6),
+                    "dropped_tx_queue_full": st.dropped_tx_full, "lost": st.lost, "duplicated": st.duplicated,
+                    "delayed": st.delayed, "max_queue_frames": st.max_queue_frames},
+            "latency": lat,
+            "faults": self.fault_log,
+            "drives": drives,
+            "wall_s": round(self.wall_s, 3),
+            "real_time_factor": round(t_sim / self.wall_s, 3) if self.wall_s > 0 else None,
+            "log": str(self.opt.record_path) if self.opt.record_path else None,
+        }
+
+    def write_summary(self, path: Path, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+        s = self.summary()
+        if extra:
+            s.update(extra)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(s, indent=2, default=_json_default) + "\n")
+        return s
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o))

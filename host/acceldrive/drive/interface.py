@@ -1,0 +1,611 @@
+"""Drive interface: discover, check, configure, enable and run acceleration-controlled drives over python-can.
+
+The controller is handed its buses (``{bus name: can.BusABC}``) and a clock; it never opens
+a bus itself, so the same code runs against python-can's virtual bus, the simulator,
+a log replay or a real adapter (socketcan, slcan, pcan, ...).  Every frame is built and
+decoded by ``acceldrive.protocol`` (the DBC); nothing is packed by hand here.
+
+Start-up (each step raises before anything is enabled):
+  1. ``discover``: send ParamReq Get of parameter 0 (identity) to every node, collect
+     Heartbeat and Identity frames; a joint without answer -> ``DriveNotFound``.
+  2. ``check_versions``: protocol major must equal the robot's, minor >= it; firmware
+     >= ``firmware_min``; otherwise ``VersionMismatch`` naming joint, node and versions.
+  3. ``configure``: Set then Get of every parameter (the joint's reference group, slot,
+     frame forms, encoder counts and gear ratio, then its ``params``); a refused value
+     is reported with its result code (``ParamRefused``, all refusals in one error); a
+     value read back different from the one set fails as well.
+  4. ``enable``: Command Enable, CommandAck Ok and state Enabled from every drive.
+
+One host cycle (``cycle``), period T = 1 / rate_hz, ``cycle_order="sync_wait_ref"`` (default):
+  SYNC (counter k, host time) on every bus -> wait until every drive's feedback with
+  SyncEcho = k mod 256 arrived or the feedback deadline passed -> joint state
+  (positions unwrapped by int32 difference, motor side / gear ratio) -> controller ->
+  acceleration references clipped to acc_max_rad_s2 -> one group frame per (bus, group),
+  each with its E2E counter (0..14) and CRC -> sent.
+Joint side: q = 2 pi counts / counts_per_rev / N, q' = w / N, torques x N (N = gear ratio).
+Signs as the firmware's observers (firmware/core/dob.h): J w' = K_t I - tau_dis, and
+tau_reac is the load torque tau_l, so the external torque on a joint is -tau_reac
+(``JointStates.tau_ext_Nm``), which is what function controllers call f.
+``cycle_order="sync_ref_wait"``: SYNC k, then at once the references computed from the
+feedback of SYNC k-1, then the feedback of SYNC k is collected (one cycle more latency;
+this is the batch the lockstep simulator waits for: a SYNC followed by the references).
+Counted and reported (``stats``): late feedback (after the deadline: dropped, and
+recognised by its echo of the previous SYNC when read at the next cycle), missing feedback (cycles without usable feedback, late ones included), stale echoes, malformed frames (by error), drives
+in fault, cycle overruns (cycle work longer than T), the cycle time.
+Fault policy: ``stop`` (default) disables every drive and raises ``DriveFault``;
+``report`` passes the fault to the controller (``JointStates.fault``) and keeps going,
+sending 0 to the faulty joint.  A drive missing ``missing_limit`` cycles in a row counts
+as faulty.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Protocol as TypingProtocol
+
+import can
+import numpy as np
+
+from acceldrive.protocol import (
+    PARAMS,
+    PROTOCOL,
+    REF_FORMS,
+    COUNTER_MODULO,
+    ProtocolError,
+    pack_param_value,
+    unpack_param_value,
+    unwrap_counts,
+)
+
+from .robot import RobotDescription
+
+__all__ = [
+    "Clock",
+    "WallClock",
+    "DriveError",
+    "DriveNotFound",
+    "VersionMismatch",
+    "ParamRefused",
+    "EnableFailed",
+    "DriveFault",
+    "DriveInfo",
+    "JointStates",
+    "LoopStats",
+    "DriveInterface",
+]
+
+TWO_PI = 2.0 * math.pi
+
+
+class Clock(TypingProtocol):
+    def now(self) -> float: ...  # seconds, monotonic
+
+    def sleep_until(self, t_s: float) -> None: ...
+
+
+class WallClock:
+    """time.perf_counter with a short sleep then a spin to the target time."""
+
+    def now(self) -> float:
+        return time.perf_counter()
+
+    def sleep_until(self, t_s: float) -> None:
+        while True:
+            rest = t_s - time.perf_counter()
+            if rest <= 0:
+                return
+            if rest > 0.002:
+                time.sleep(rest - 0.001)
+
+
+class DriveError(RuntimeError):
+    """Base of drive-interface errors."""
+
+
+class DriveNotFound(DriveError):
+    pass
+
+
+class VersionMismatch(DriveError):
+    pass
+
+
+class ParamRefused(DriveError):
+    def __init__(self, refusals: list[tuple[str, str, float, str]]) -> None:
+        self.refusals = refusals  # (joint, parameter, value, result code name)
+        super().__init__("parameters refused: " + "; ".join(f"{j}.{p} = {v:g}: {code}" for j, p, v, code in refusals))
+
+
+class EnableFailed(DriveError):
+    pass
+
+
+class DriveFault(DriveError):
+    pass
+
+
+@dataclass
+class DriveInfo:
+    joint: str
+    node: int
+    bus: str
+    state: str | None = None
+    proto: tuple[int, int] | None = None
+    firmware: tuple[int, int, int] | None = None
+    hw_type: int | None = None
+    faults: dict[str, int] = field(default_factory=dict)
+    counters: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass
+class JointStates:
+    """What the controller gets each cycle, joint side, arrays in the robot's joint order."""
+
+    cycle: int
+    t_s: float
+    dt_s: float
+    pos_rad: np.ndarray
+    vel_rad_s: np.ndarray
+    tau_dis_Nm: np.ndarray  # disturbance estimate (J theta'' = K_t I - tau_dis): the drive applies J_n a + tau_dis
+    tau_reac_Nm: np.ndarray  # reaction (load) torque estimate as the drive reports it: the torque the joint exerts on its load
+    cur_A: np.ndarray
+    fresh: np.ndarray  # bool: feedback of this cycle arrived in time
+    fault: np.ndarray  # bool: drive in fault (status bit, heartbeat or missing)
+    enabled: np.ndarray  # bool
+    rx_time_s: float = math.nan  # latest receive timestamp of this cycle's feedback (the bus's clock: the simulator's time there)
+
+    @property
+    def tau_ext_Nm(self) -> np.ndarray:
+        """External torque acting on each joint (= -tau_reac): positive pushes the joint forward."""
+        return -self.tau_reac_Nm
+
+
+@dataclass
+class LoopStats:
+    cycles: int = 0
+    late: int = 0
+    missing: int = 0
+    stale: int = 0
+    overruns: int = 0
+    malformed: dict[str, int] = field(default_factory=dict)
+    faults: int = 0
+    clipped_refs: int = 0
+    cycle_time_max_s: float = 0.0
+    cycle_time_sum_s: float = 0.0
+    per_joint_missing: dict[str, int] = field(default_factory=dict)
+    per_joint_late: dict[str, int] = field(default_factory=dict)
+
+    def report(self) -> dict:
+        mean = self.cycle_time_sum_s / self.cycles if self.cycles else 0.0
+        return {"cycles": self.cycles, "late": self.late, "missing": self.missing, "stale": self.stale,
+                "overruns": self.overruns, "malformed": dict(self.malformed), "faults": self.faults,
+                "clipped_refs": self.clipped_refs, "cycle_time_mean_us": mean * 1e6,
+                "cycle_time_max_us": self.cycle_time_max_s * 1e6,
+                "per_joint_missing": dict(self.per_joint_missing), "per_joint_late": dict(self.per_joint_late)}
+
+
+Controller = Callable[[JointStates], np.ndarray]
+
+
+class DriveInterface:
+    """All drives of one robot on one or more buses."""
+
+    def __init__(
+        self,
+        buses: Mapping[str, can.BusABC],
+        robot: RobotDescription,
+        *,
+        clock: Clock | None = None,
+        fault_policy: str = "stop",
+        fb_deadline_s: float | None = None,
+        missing_limit: int = 3,
+        reply_timeout_s: float = 0.2,
+        cycle_order: str = "sync_wait_ref",
+    ) -> None:
+        missing = [b for b in robot.buses if b not in buses]
+        if missing:
+            raise DriveError(f"robot {robot.name!r} needs bus(es) {missing}; handed in: {sorted(buses)}")
+        if cycle_order not in ("sync_wait_ref", "sync_ref_wait"):
+            raise DriveError(f"cycle_order must be 'sync_wait_ref' or 'sync_ref_wait', got {cycle_order!r}")
+        self.cycle_order = cycle_order
+        if fault_policy not in ("stop", "report"):
+            raise DriveError(f"fault_policy must be 'stop' or 'report', got {fault_policy!r}")
+        self.buses = dict(buses)
+        self.robot = robot
+        self.clock: Clock = clock or WallClock()
+        self.fault_policy = fault_policy
+        self.period_s = 1.0 / robot.rate_hz
+        self.fb_deadline_s = 0.7 * self.period_s if fb_deadline_s is None else float(fb_deadline_s)
+        self.missing_limit = int(missing_limit)
+        self.reply_timeout_s = float(reply_timeout_s)
+        n = len(robot.joints)
+        self.n = n
+        self.info = [DriveInfo(j.name, j.node, j.bus) for j in robot.joints]
+        self._by_bus_node = {(j.bus, j.node): i for i, j in enumerate(robot.joints)}
+        self._abs_counts: list[int | None] = [None] * n
+        self._missing_run = np.zeros(n, dtype=int)
+        self.stats = LoopStats()
+        self._sync_counter = 0
+        self._e2e: dict[tuple[str, int], int] = {}
+        self._enabled = np.zeros(n, dtype=bool)
+        self._fault = np.zeros(n, dtype=bool)
+        self._last = JointStates(0, 0.0, self.period_s, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
+                                 np.zeros(n), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
+        # reference groups: (bus, group) -> (form, [(slot, joint index)])
+        self._groups: dict[tuple[str, int], tuple[str, list[tuple[int, int]]]] = {}
+        for i, j in enumerate(robot.joints):
+            key = (j.bus, j.ref_group)
+            self._groups.setdefault(key, ("", []))[1].append((j.ref_slot, i))
+        for key, (_, members) in list(self._groups.items()):
+            n_slots = max(s for s, _ in members) + 1
+            form = PROTOCOL.smallest_ref_form(n_slots, robot.buses[key[0]].fd)
+            self._groups[key] = (form, sorted(members))
+        self._t0 = None
+        self._rx_ts = math.nan
+        self._refs_on = False
+        self._prev_cycle_k: int | None = None  # counter of the previous loop cycle's SYNC (not a flush)
+
+    # ------------------------------------------------------------------ frames in
+    def _count_malformed(self, err: Exception) -> None:
+        k = type(err).__name__
+        self.stats.malformed[k] = self.stats.malformed.get(k, 0) + 1
+
+    def _decode(self, bus: str, msg: can.Message):
+        try:
+            return PROTOCOL.decode_frame(msg)
+        except ProtocolError as e:
+            self._count_malformed(e)
+            return None
+
+    def _handle_status(self, bus: str, d) -> int | None:
+        """Heartbeat / Identity bookkeeping; returns the joint index or None."""
+        i = self._by_bus_node.get((bus, d.node))
+        if i is None:
+            return None
+        info = self.info[i]
+        v = d.values
+        if d.name == "Heartbeat":
+            info.state = PROTOCOL.choices("Heartbeat", "DriveState").get(int(v["DriveState"]), str(v["DriveState"]))
+            info.faults = {k: int(x) for k, x in v.items() if k.startswith("Flt") and x}
+            info.counters = {k: int(x) for k, x in v.items() if k.startswith("Cnt")}
+        elif d.name == "Identity":
+            info.proto = (int(v["ProtoMajor"]), int(v["ProtoMinor"]))
+            info.firmware = (int(v["FwMajor"]), int(v["FwMinor"]), int(v["FwPatch"]))
+            info.hw_type = int(v["HwType"])
+        return i
+
+    def _drain(self, bus: str, until_s: float, want: Callable | None = None):
+        """Read frames on `bus` until `until_s` (clock time) or until want(decoded) returns True."""
+        b = self.buses[bus]
+        while True:
+            rest = until_s - self.clock.now()
+            msg = b.recv(timeout=max(0.0, rest))
+            if msg is None:
+                return None
+            if msg.is_error_frame or msg.is_remote_frame:
+                continue
+            d = self._decode(bus, msg)
+            if d is None:
+                continue
+            self._rx_ts = float(msg.timestamp)
+            if d.name in ("Heartbeat", "Identity"):
+                self._handle_status(bus, d)
+            if want is not None and want(d):
+                return d
+            if self.clock.now() >= until_s:
+                return None
+
+    def _await(self, bus: str, until_s: float, want: Callable):
+        """Wait for an answer; with ``sync_ref_wait`` keep closing batches (a lockstep simulator moves
+        one cycle per SYNC, and answers come a cycle later), else just listen."""
+        if self.cycle_order != "sync_ref_wait":
+            return self._drain(bus, until_s, want)
+        while True:
+            self._flush_batch()
+            d = self._drain(bus, min(until_s, self.clock.now() + 0.02), want)
+            if d is not None or self.clock.now() >= until_s:
+                return d
+
+    # ------------------------------------------------------------------ start-up
+    def discover(self, timeout_s: float = 0.5) -> list[DriveInfo]:
+        """Find every joint's drive by Identity (asked for) and Heartbeat; DriveNotFound otherwise."""
+        for j in self.robot.joints:
+            self.buses[j.bus].send(PROTOCOL.make_param_req(j.node, "Get", 0, "U32", 0))
+        end = self.clock.now() + timeout_s
+        for bus in self.robot.buses:
+            joints_here = [i for i, j in enumerate(self.robot.joints) if j.bus == bus]
+            self._await(bus, end, lambda d: all(self.info[i].proto is not None and self.info[i].state is not None for i in joints_here))
+        lost = [f"{x.joint} (node {x.node} on bus {x.bus!r}: " + ("no Identity" if x.proto is None else "no Heartbeat") + ")"
+                for x in self.info if x.proto is None or x.state is None]
+        if lost:
+            raise DriveNotFound(f"drive(s) not answering within {timeout_s:g} s: {', '.join(lost)}")
+        return self.info
+
+    def check_versions(self) -> None:
+        """Refuse protocol and firmware versions the robot description does not accept."""
+        bad = []
+        maj, minr = self.robot.protocol
+        for x in self.info:
+            if x.proto is None or x.firmware is None:
+                bad.append(f"{x.joint}: identity unknown (run discover first)")
+                continue
+            if x.proto[0] != maj or x.proto[1] < minr:
+                bad.append(f"{x.joint} (node {x.node}): protocol {x.proto[0]}.{x.proto[1]}, host needs {maj}.{minr}+ of major {maj}")
+            if x.firmware < self.robot.firmware_min:
+                bad.append(f"{x.joint} (node {x.node}): firmware {'.'.join(map(str, x.firmware))} older than "
+                           f"{'.'.join(map(str, self.robot.firmware_min))}")
+        if bad:
+            raise VersionMismatch("; ".join(bad))
+
+    def _param_plan(self, i: int) -> list[tuple[str, float]]:
+        j = self.robot.joints[i]
+        form, _ = self._groups[(j.bus, j.ref_group)]
+        # frame forms first: a drive checks ref_slot against the slot count of its ref_form
+        plan = [("ref_form", REF_FORMS.index(form)), ("fb_form", 1 if self.robot.buses[j.bus].fd else 0),
+                ("ref_group", j.ref_group), ("ref_slot", j.ref_slot), ("enc_counts_per_rev", j.counts_per_rev),
+                ("gear_ratio", j.gear_ratio)]
+        return plan + [(k, v) for k, v in j.params.items() if k not in dict(plan)]
+
+    def _param_txn(self, i: int, op: str, name: str, value: float = 0.0):
+        j = self.robot.joints[i]
+        desc = PARAMS[name]
+        raw = pack_param_value(desc.type, value) if op == "Set" else 0
+        self.buses[j.bus].send(PROTOCOL.make_param_req(j.node, op, desc.id, desc.type.upper(), raw))
+        end = self.clock.now() + self.reply_timeout_s
+        d = self._await(j.bus, end, lambda d: d.name == "ParamResp" and d.node == j.node and int(d.values["PsId"]) == desc.id)
+        if d is None:
+            raise DriveNotFound(f"{j.name} (node {j.node}): no ParamResp to {op} {name} within {self.reply_timeout_s:g} s")
+        code = PROTOCOL.choices("ParamResp", "PsResult").get(int(d.values["PsResult"]), str(d.values["PsResult"]))
+        return code, unpack_param_value(desc.type, int(d.values["PsValue"]))
+
+    def configure(self) -> dict[str, dict[str, float]]:
+        """Upload and verify every joint's parameters; ParamRefused lists each refusal with its result code."""
+        refusals: list[tuple[str, str, float, str]] = []
+        readback: dict[str, dict[str, float]] = {}
+        for i, j in enumerate(self.robot.joints):
+            readback[j.name] = {}
+            for name, value in self._param_plan(i):
+                code, _ = self._param_txn(i, "Set", name, value)
+                if code != "Ok":
+                    refusals.append((j.name, name, float(value), code))
+                    continue
+                code, got = self._param_txn(i, "Get", name)
+                want = float(np.float32(value)) if PARAMS[name].type == "f32" else value
+                if code != "Ok" or not math.isclose(float(got), float(want), rel_tol=1e-6, abs_tol=1e-9):
+                    refusals.append((j.name, name, float(value), f"verify failed (read {got}, {code})"))
+                readback[j.name][name] = float(got)
+        if refusals:
+            raise ParamRefused(refusals)
+        return readback
+
+    def _flush_batch(self) -> None:
+        """sync_ref_wait: close the frames just sent with a SYNC (and zero references once enabled),
+        the batch a lockstep simulator waits for before it moves on (requests belong to that batch)."""
+        if self.cycle_order != "sync_ref_wait":
+            return
+        if self._t0 is None:
+            self._t0 = self.clock.now()
+        k = self._sync_counter
+        host_us = int(round((self.clock.now() - self._t0) * 1e6))
+        for bus, spec in self.robot.buses.items():
+            self.buses[bus].send(PROTOCOL.make_sync(k, host_us, fd_bus=spec.fd))
+        if self._refs_on:
+            for bus, msg in self.make_references(np.zeros(self.n)):
+                self.buses[bus].send(msg)
+        self._sync_counter = (k + 1) & 0xFFFF
+
+    def _command_all(self, cmd: str, want_state: str) -> list[str]:
+        for j in self.robot.joints:
+            self.buses[j.bus].send(PROTOCOL.make_command(j.node, cmd))
+        bad = []
+        results = PROTOCOL.choices("CommandAck", "AckResult")
+        states = PROTOCOL.choices("CommandAck", "AckState")
+        code = PROTOCOL.choice_value("Command", "Cmd", cmd)
+        end = self.clock.now() + self.reply_timeout_s
+        acks: dict[int, dict] = {}
+        for bus in self.robot.buses:
+            here = {i for i, j in enumerate(self.robot.joints) if j.bus == bus}
+
+            def take(d, bus=bus, here=here) -> bool:  # answers may come in any order
+                i = self._by_bus_node.get((bus, d.node))
+                if d.name == "CommandAck" and i in here and int(d.values["AckCmd"]) == code:
+                    acks[i] = d.values
+                return here <= set(acks)
+
+            if here:
+                self._await(bus, end, take)
+        for i, j in enumerate(self.robot.joints):
+            v = acks.get(i)
+            if v is None:
+                bad.append(f"{j.name} (node {j.node}): no CommandAck to {cmd}")
+                continue
+            res = results.get(int(v["AckResult"]), "?")
+            st = states.get(int(v["AckState"]), "?")
+            self.info[i].state = st
+            if res != "Ok" or st != want_state:
+                bad.append(f"{j.name} (node {j.node}): {cmd} answered {res}, state {st}")
+        return bad
+
+    def enable(self) -> None:
+        self._refs_on = True  # an enabled drive needs references before its watchdog runs out
+        bad = self._command_all("Enable", "Enabled")
+        if bad:
+            self.disable(quiet=True)
+            raise EnableFailed("; ".join(bad))
+        self._enabled[:] = True
+
+    def disable(self, quiet: bool = False) -> None:
+        bad = self._command_all("Disable", "Idle")
+        self._enabled[:] = False
+        if bad and not quiet:
+            raise DriveError("; ".join(bad))
+
+    def start(self, discover_timeout_s: float = 0.5) -> None:
+        """discover, check_versions, configure, enable: the whole start-up, nothing enabled on any error."""
+        self.discover(discover_timeout_s)
+        self.check_versions()
+        self.configure()
+        self.enable()
+
+    # ------------------------------------------------------------------ the cycle
+    def _apply_feedback(self, i: int, v: dict, st: JointStates) -> None:
+        j = self.robot.joints[i]
+        self._abs_counts[i] = unwrap_counts(self._abs_counts[i], int(v["PosCounts"]))
+        st.pos_rad[i] = TWO_PI * self._abs_counts[i] / j.counts_per_rev / j.gear_ratio
+        st.vel_rad_s[i] = float(v["MotorVel"]) / j.gear_ratio
+        st.tau_dis_Nm[i] = float(v["MotorTauDis"]) * j.gear_ratio
+        st.tau_reac_Nm[i] = float(v["MotorTauReac"]) * j.gear_ratio
+        st.cur_A[i] = float(v["CurRef"])
+        st.enabled[i] = bool(v["StEnabled"])
+        if v["StFault"] or v["StEncoderError"]:
+            st.fault[i] = True
+
+    def read_feedback(self, counter: int, t_sync: float) -> JointStates:
+        """Collect this cycle's feedback from every bus until the deadline."""
+        prev = self._last
+        st = JointStates(counter, t_sync - (self._t0 or t_sync), self.period_s, prev.pos_rad.copy(), prev.vel_rad_s.copy(),
+                         prev.tau_dis_Nm.copy(), prev.tau_reac_Nm.copy(), prev.cur_A.copy(), np.zeros(self.n, dtype=bool),
+                         self._fault.copy(), prev.enabled.copy())
+        echo = counter & 0xFF
+        deadline = t_sync + self.fb_deadline_s
+        parts: dict[int, dict] = {}
+        for bus in self.robot.buses:
+            want = {i for i, j in enumerate(self.robot.joints) if j.bus == bus}
+            got: set[int] = set()
+
+            def take(d, bus=bus, want=want, got=got) -> bool:
+                if d.name not in ("FbFd", "FbMotion", "FbTorque"):
+                    return False
+                i = self._by_bus_node.get((bus, d.node))
+                if i is None:
+                    return False
+                e = d.values.get("SyncEcho", d.values.get("SyncEchoT"))
+                if int(e) != echo:
+                    name = self.robot.joints[i].name
+                    if (self._prev_cycle_k is not None and int(e) == self._prev_cycle_k & 0xFF == (echo - 1) & 0xFF
+                            and not prev.fresh[i] and d.name != "FbTorque"):
+                        # the previous cycle's answer, after its deadline: late (it was counted missing then)
+                        self.stats.late += 1
+                        self.stats.per_joint_late[name] = self.stats.per_joint_late.get(name, 0) + 1
+                    else:
+                        self.stats.stale += 1
+                    return False
+                late = self.clock.now() > deadline
+                if d.name == "FbFd":
+                    v = d.values
+                else:
+                    p = parts.setdefault(i, {})
+                    p.update(d.values)
+                    if "PosCounts" not in p or "MotorTauDis" not in p:
+                        return False
+                    v = p
+                if late:
+                    self.stats.late += 1
+                    self.stats.per_joint_late[self.robot.joints[i].name] = self.stats.per_joint_late.get(self.robot.joints[i].name, 0) + 1
+                    got.add(i)  # arrived, but too late to be used
+                else:
+                    self._apply_feedback(i, v, st)
+                    st.fresh[i] = True
+                    got.add(i)
+                    if not st.rx_time_s >= self._rx_ts:
+                        st.rx_time_s = self._rx_ts
+                return got >= want
+
+            if want:
+                self._drain(bus, deadline, take)
+        for i in range(self.n):
+            if st.fresh[i]:
+                self._missing_run[i] = 0
+            else:
+                name = self.robot.joints[i].name  # no usable feedback this cycle (late frames included)
+                self._missing_run[i] += 1
+                self.stats.missing += 1
+                self.stats.per_joint_missing[name] = self.stats.per_joint_missing.get(name, 0) + 1
+                if self._missing_run[i] >= self.missing_limit:
+                    st.fault[i] = True
+        for i, x in enumerate(self.info):
+            if x.state == "Fault":
+                st.fault[i] = True
+        new_faults = st.fault & ~self._fault
+        if new_faults.any():
+            self.stats.faults += int(new_faults.sum())
+        self._fault = st.fault.copy()
+        self._last = st
+        return st
+
+    def make_references(self, acc_ref_rad_s2: np.ndarray, fault: np.ndarray | None = None) -> list[tuple[str, can.Message]]:
+        """Pure: joint acceleration references -> [(bus, group frame)], E2E counters advanced."""
+        acc = np.asarray(acc_ref_rad_s2, dtype=float)
+        if acc.shape != (self.n,):
+            raise DriveError(f"controller returned {acc.shape} references, robot has {self.n} joints")
+        out = []
+        for (bus, group), (form, members) in self._groups.items():
+            slots = [0.0] * PROTOCOL.ref_slots(form)
+            for slot, i in members:
+                j = self.robot.joints[i]
+                a = float(acc[i])
+                if not math.isfinite(a) or (fault is not None and fault[i]):
+                    a = 0.0
+                if abs(a) > j.acc_max_rad_s2:
+                    self.stats.clipped_refs += 1
+                    a = math.copysign(j.acc_max_rad_s2, a)
+                slots[slot] = a
+            ctr = self._e2e.get((bus, group), 0)
+            msg, clipped = PROTOCOL.make_accref(group, slots, ctr, form=form, fd_bus=self.robot.buses[bus].fd)
+            self.stats.clipped_refs += len(clipped)
+            self._e2e[(bus, group)] = (ctr + 1) % COUNTER_MODULO
+            out.append((bus, msg))
+        return out
+
+    def _check_fault(self, st: JointStates) -> None:
+        if st.fault.any() and self.fault_policy == "stop":
+            names = [self.robot.joints[i].name for i in np.flatnonzero(st.fault)]
+            self.disable(quiet=True)
+            raise DriveFault(f"drive fault on {names}; all drives disabled (fault policy 'stop')")
+
+    def cycle(self, controller: Controller) -> JointStates:
+        """One host cycle: SYNC, feedback, controller, references (order: ``cycle_order``)."""
+        t = self.clock.now()
+        if self._t0 is None:
+            self._t0 = t
+        k = self._sync_counter
+        host_us = int(round((t - self._t0) * 1e6))
+        for bus, spec in self.robot.buses.items():
+            self.buses[bus].send(PROTOCOL.make_sync(k, host_us, fd_bus=spec.fd))
+        if self.cycle_order == "sync_wait_ref":
+            st = self.read_feedback(k, t)
+            self._check_fault(st)
+            acc = controller(st)
+            for bus, msg in self.make_references(acc, st.fault):
+                self.buses[bus].send(msg)
+        else:
+            # references from the feedback of the previous SYNC go right after this SYNC, then this
+            # cycle's feedback is collected for the next one (one cycle more latency, no wait before sending)
+            prev = self._last
+            self._check_fault(prev)
+            acc = controller(prev)
+            for bus, msg in self.make_references(acc, prev.fault):
+                self.buses[bus].send(msg)
+            st = self.read_feedback(k, t)
+        self._sync_counter = (k + 1) & 0xFFFF
+        self._prev_cycle_k = k
+        dt = self.clock.now() - t
+        self.stats.cycles += 1
+        self.stats.cycle_time_sum_s += dt
+        self.stats.cycle_time_max_s = max(self.stats.cycle_time_max_s, dt)
+        if dt > self.period_s:
+            self.stats.overruns += 1
+        return st
+
+    def run(self, controller: Controller, n_cycles: int) -> LoopStats:
+        """n_cycles host cycles at the robot's rate, paced by the clock."""
+        t_next = self.clock.now()
+        for _ in range(int(n_cycles)):
+            self.clock.sleep_until(t_next)
+            self.cycle(controller)
+            t_next += self.period_s
+            if self.clock.now() > t_next:  # fell behind: restart the grid (the overrun was counted)
+                t_next = self.clock.now()
+        return self.stats

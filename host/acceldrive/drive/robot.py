@@ -1,0 +1,210 @@
+"""Robot description: joints, drives, buses, limits, reference slots (TOML).
+
+Layout (units in every key; a joint's ``params`` table is uploaded to its drive by name,
+names and limits from protocol/params.toml)::
+
+    [robot]
+    name = "bilateral"
+    rate_hz = 1000                 # host cycle rate
+    protocol = [1, 0]              # required protocol major, minimum minor (default: acceldrive.protocol's)
+    firmware_min = [1, 0, 0]       # oldest accepted firmware (major, minor, patch)
+
+    [bus.main]
+    fd = true                      # CAN-FD: FbFd feedback and AccRefFd* references
+
+    [[joint]]
+    name = "master"
+    node = 1
+    bus = "main"
+    gear_ratio = 33.0              # motor revolutions per joint revolution
+    counts_per_rev = 8192          # x4 counts per motor revolution
+    ref_group = 0
+    ref_slot = 0
+    pos_min_rad = -1.0             # joint-side limits (optional)
+    pos_max_rad = 1.0
+    vel_max_rad_s = 20.0
+    acc_max_rad_s2 = 1500.0        # references are clipped to this
+    [joint.params]
+    j_nominal_kgm2 = 0.000005
+
+Joint-side conversion of motor-side feedback (gear ratio N = gear_ratio):
+    q = 2 pi counts / counts_per_rev / N,  q' = w_motor / N,  tau_joint = N tau_motor.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from acceldrive.protocol import PARAMS, PROTOCOL
+
+__all__ = ["RobotError", "JointSpec", "BusSpec", "RobotDescription", "load_robot"]
+
+
+class RobotError(ValueError):
+    """A robot description that cannot be used; the message says where it broke."""
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    name: str
+    node: int
+    bus: str
+    gear_ratio: float
+    counts_per_rev: int
+    ref_group: int
+    ref_slot: int
+    pos_min_rad: float = -math.inf
+    pos_max_rad: float = math.inf
+    vel_max_rad_s: float = math.inf
+    acc_max_rad_s2: float = 1600.0
+    params: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class BusSpec:
+    name: str
+    fd: bool = True
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    name: str
+    joints: tuple[JointSpec, ...]
+    buses: dict[str, BusSpec]
+    rate_hz: float = 1000.0
+    protocol: tuple[int, int] = PROTOCOL.version
+    firmware_min: tuple[int, int, int] = (0, 0, 0)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    def index(self, name: str) -> int:
+        for i, j in enumerate(self.joints):
+            if j.name == name:
+                return i
+        raise RobotError(f"robot {self.name!r} has no joint named {name!r}; joints: {self.joint_names}")
+
+
+_JOINT_KEYS = {"name", "node", "bus", "gear_ratio", "counts_per_rev", "ref_group", "ref_slot", "pos_min_rad",
+               "pos_max_rad", "vel_max_rad_s", "acc_max_rad_s2", "params"}
+
+
+def _num(d: dict, key: str, where: str, default=None, *, integer: bool = False):
+    if key not in d:
+        if default is None:
+            raise RobotError(f"{where}: missing key {key!r}")
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise RobotError(f"{where}: {key} must be a number, got {v!r}")
+    if integer and not float(v).is_integer():
+        raise RobotError(f"{where}: {key} must be an integer, got {v!r}")
+    return int(v) if integer else float(v)
+
+
+def robot_from_dict(doc: dict, where: str = "<robot>") -> RobotDescription:
+    r = doc.get("robot", {})
+    if not isinstance(r, dict):
+        raise RobotError(f"{where}: [robot] must be a table")
+    name = str(r.get("name", "robot"))
+    rate = _num(r, "rate_hz", f"{where} [robot]", 1000.0)
+    if not 1.0 <= rate <= 20000.0:
+        raise RobotError(f"{where} [robot]: rate_hz {rate} outside 1..20000")
+    proto = tuple(int(x) for x in r.get("protocol", PROTOCOL.version))
+    fw_min = tuple(int(x) for x in r.get("firmware_min", (0, 0, 0)))
+    if len(proto) != 2 or len(fw_min) != 3:
+        raise RobotError(f"{where} [robot]: protocol is [major, minor], firmware_min is [major, minor, patch]")
+    buses_doc = doc.get("bus", {})
+    if not isinstance(buses_doc, dict) or not buses_doc:
+        raise RobotError(f"{where}: needs at least one [bus.NAME] table")
+    buses = {}
+    for bname, b in buses_doc.items():
+        if not isinstance(b, dict):
+            raise RobotError(f"{where} [bus.{bname}]: must be a table")
+        unknown = set(b) - {"fd"}
+        if unknown:
+            raise RobotError(f"{where} [bus.{bname}]: unknown keys {sorted(unknown)}")
+        buses[bname] = BusSpec(bname, bool(b.get("fd", True)))
+    jl = doc.get("joint", [])
+    if not isinstance(jl, list) or not jl:
+        raise RobotError(f"{where}: needs at least one [[joint]] table")
+    joints = []
+    seen_names: set[str] = set()
+    seen_nodes: set[tuple[str, int]] = set()
+    seen_slots: set[tuple[str, int, int]] = set()
+    for k, j in enumerate(jl):
+        w = f"{where} joint #{k + 1}"
+        if not isinstance(j, dict):
+            raise RobotError(f"{w}: must be a table")
+        unknown = set(j) - _JOINT_KEYS
+        if unknown:
+            raise RobotError(f"{w}: unknown keys {sorted(unknown)}")
+        jname = str(j.get("name", ""))
+        if not jname:
+            raise RobotError(f"{w}: missing key 'name'")
+        w = f"{where} joint {jname!r}"
+        if jname in seen_names:
+            raise RobotError(f"{w}: joint name used twice")
+        seen_names.add(jname)
+        bus = str(j.get("bus", next(iter(buses))))
+        if bus not in buses:
+            raise RobotError(f"{w}: bus {bus!r} is not declared; buses: {sorted(buses)}")
+        node = _num(j, "node", w, integer=True)
+        if not 0 <= node <= PROTOCOL.node_mask:
+            raise RobotError(f"{w}: node {node} outside 0..{PROTOCOL.node_mask}")
+        if (bus, node) in seen_nodes:
+            raise RobotError(f"{w}: node {node} on bus {bus!r} used twice")
+        seen_nodes.add((bus, node))
+        gear = _num(j, "gear_ratio", w, 1.0)
+        cpr = _num(j, "counts_per_rev", w, integer=True)
+        if gear <= 0 or cpr < 4:
+            raise RobotError(f"{w}: gear_ratio must be > 0 and counts_per_rev >= 4, got {gear}, {cpr}")
+        group = _num(j, "ref_group", w, 0, integer=True)
+        slot = _num(j, "ref_slot", w, integer=True)
+        max_slots = PROTOCOL.ref_slots("AccRefFd64" if buses[bus].fd else "AccRefC8")
+        if not 0 <= group <= PROTOCOL.node_mask or not 0 <= slot < max_slots:
+            raise RobotError(f"{w}: ref_group {group} / ref_slot {slot} outside 0..{PROTOCOL.node_mask} / 0..{max_slots - 1} for this bus")
+        if (bus, group, slot) in seen_slots:
+            raise RobotError(f"{w}: reference group {group} slot {slot} on bus {bus!r} used twice")
+        seen_slots.add((bus, group, slot))
+        params = j.get("params", {})
+        if not isinstance(params, dict):
+            raise RobotError(f"{w}: params must be a table")
+        for pname, pval in params.items():
+            desc = PARAMS.get(pname)
+            if desc is None:
+                raise RobotError(f"{w}: unknown drive parameter {pname!r} (see protocol/params.toml)")
+            if desc.read_only:
+                raise RobotError(f"{w}: parameter {pname} is read-only")
+            if isinstance(pval, bool) or not isinstance(pval, (int, float)):
+                raise RobotError(f"{w}: parameter {pname} must be a number, got {pval!r}")
+        pmin = _num(j, "pos_min_rad", w, -math.inf)
+        pmax = _num(j, "pos_max_rad", w, math.inf)
+        if not pmin < pmax:
+            raise RobotError(f"{w}: pos_min_rad {pmin} must be below pos_max_rad {pmax}")
+        joints.append(JointSpec(jname, node, bus, gear, cpr, group, slot, pmin, pmax,
+                                _num(j, "vel_max_rad_s", w, math.inf), _num(j, "acc_max_rad_s2", w, 1600.0),
+                                {k2: float(v2) for k2, v2 in params.items()}))
+    return RobotDescription(name, tuple(joints), buses, rate, (proto[0], proto[1]), (fw_min[0], fw_min[1], fw_min[2]))
+
+
+def load_robot(source: str | Path) -> RobotDescription:
+    """Robot description from a TOML file path or TOML text; RobotError says where it broke."""
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and source.endswith(".toml")):
+        path = Path(source)
+        try:
+            text = path.read_text()
+        except OSError as e:
+            raise RobotError(f"cannot read robot description {path}: {e.strerror}") from None
+        where = str(path)
+    else:
+        text, where = str(source), "<robot>"
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise RobotError(f"{where}: TOML error: {e}") from None
+    return robot_from_dict(doc, where)

@@ -1,0 +1,235 @@
+"""`acceldrive run EXPERIMENT`: run a seed experiment's function set on drives over a CAN bus.
+
+    acceldrive run bilateral --stage 2 --interface virtual --channel rig0 --cycles 5000
+    acceldrive run bilateral --stage 1 --switch 2.0:2,4.0:3,6.0:4      # stage switches during the run (t_s:stage)
+    acceldrive run conveying --breakdown robot4 --at-s 3.0              # 4.5.3: actuator breakdown by command
+    acceldrive run grasp --grasp-at-s 12 --free-at-s 18                 # 4.5.4 task shifts
+    acceldrive run parallel-link --step 2 --robot arms.toml
+    acceldrive run bilateral --stage 2 --sim                            # against the simulator's bilateral rig
+
+The command is the one place that opens buses (the controllers are handed them).  Bus
+settings, first found wins: ``--bus NAME=INTERFACE:CHANNEL`` per robot bus, then
+``--interface/--channel`` for every bus, then the environment (ACCELDRIVE_CAN_INTERFACE,
+ACCELDRIVE_CAN_CHANNEL), then python-can's own configuration file.  Start-up (discover,
+versions, parameters, enable) fails with a clear error before anything moves.  The
+report folder gets report.json (functions, T, events, loop statistics, drives) and
+trace.csv (joint states and references per cycle).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import time
+from pathlib import Path
+
+import can
+
+ROBOTS = Path(__file__).resolve().parent / "robots"
+
+
+def _open_buses(robot, args) -> dict[str, can.BusABC]:
+    explicit = {}
+    for spec in args.bus or []:
+        name, _, rest = spec.partition("=")
+        iface, _, channel = rest.partition(":")
+        if not name or not iface:
+            raise SystemExit(f"acceldrive run: --bus {spec!r} is not NAME=INTERFACE:CHANNEL")
+        explicit[name] = (iface, channel or None)
+    unknown = set(explicit) - set(robot.buses)
+    if unknown:
+        raise SystemExit(f"acceldrive run: --bus names {sorted(unknown)} are not buses of robot {robot.name!r} ({sorted(robot.buses)})")
+    iface = args.interface or os.environ.get("ACCELDRIVE_CAN_INTERFACE")
+    channel = args.channel or os.environ.get("ACCELDRIVE_CAN_CHANNEL")
+    buses = {}
+    try:
+        for name, spec in robot.buses.items():
+            i, c = explicit.get(name, (iface, channel))
+            kw = {"fd": spec.fd} if i not in (None, "virtual") else {}
+            if args.bitrate:
+                kw["bitrate"] = args.bitrate
+            if args.data_bitrate and spec.fd:
+                kw["data_bitrate"] = args.data_bitrate
+            buses[name] = can.Bus(interface=i, channel=c, **kw) if i else can.Bus(channel=c, **kw)
+    except (can.CanError, ValueError, OSError, ImportError) as e:
+        for b in buses.values():
+            b.shutdown()
+        raise SystemExit(f"acceldrive run: cannot open bus: {e}")
+    return buses
+
+
+def _build(args):
+    """(function set, robot file, hooks) of the chosen experiment."""
+    from acceldrive.experiments import bilateral, decentralized, parallel_link
+    from acceldrive.functions import FunctionSetError
+
+    hooks = []
+    if args.experiment == "bilateral":
+        ctl = bilateral.BilateralController(args.stage, alpha=args.alpha, beta=args.beta, friction_Nm_s_rad=args.friction)
+        plan = []
+        for item in (args.switch.split(",") if args.switch else []):
+            t, _, st = item.partition(":")
+            try:
+                plan.append((float(t), int(st)))
+            except ValueError:
+                raise SystemExit(f"acceldrive run: --switch item {item!r} is not T_S:STAGE") from None
+
+        def switch(st, c, plan=plan, ctl=ctl):
+            while plan and st.t_s >= plan[0][0]:
+                try:
+                    ctl.set_stage(plan[0][1])
+                except FunctionSetError:
+                    return  # a performance limit (stage 5) is active: switch once it is released
+                plan.pop(0)
+
+        hooks.append(switch)
+        return ctl.fs, ROBOTS / "bilateral.toml", hooks
+    if args.experiment == "conveying":
+        fs = decentralized.conveying_set()
+        if args.breakdown:
+            names = ["robot1", "robot2", "robot3", "robot4"]
+            if args.breakdown not in names:
+                raise SystemExit(f"acceldrive run: --breakdown {args.breakdown!r}: robots are {names}")
+            k = names.index(args.breakdown)
+            done = []
+
+            def brk(st, c, k=k, done=done):
+                if not done and st.t_s >= args.at_s:
+                    c.fs.breakdown(k)
+                    done.append(1)
+
+            hooks.append(brk)
+        return fs, ROBOTS / "conveying.toml", hooks
+    if args.experiment == "grasp":
+        fs = decentralized.grasp_experiment_set()
+        shift = decentralized.GraspTaskShift(fs)
+
+        def shifts(st, c):
+            try:
+                if shift.phase == 1 and st.t_s >= args.grasp_at_s:
+                    shift.to_grasp()
+                elif shift.phase == 2 and st.t_s >= args.free_at_s:
+                    shift.to_free_load()
+            except FunctionSetError:
+                pass  # a performance limit is active: shift once it is released
+
+        hooks.append(shifts)
+        return fs, ROBOTS / "bilateral.toml", hooks
+    return parallel_link.parallel_link_set(args.step), None, hooks
+
+
+SIM_RIGS = {"bilateral": "bilateral", "conveying": "linear4", "grasp": "bilateral"}
+
+
+def _run_sim(args, ctrl, robot, report: Path) -> int:
+    from acceldrive.drive import DriveError
+    from acceldrive.experiments.simrun import run_on_sim
+    from acceldrive.functions import FunctionSetError
+
+    rig = SIM_RIGS.get(args.experiment) if args.sim == "default" else args.sim
+    if rig is None:
+        print(f"acceldrive run: no simulator rig for {args.experiment}; name one with --sim RIG", file=sys.stderr)
+        return 2
+    try:
+        res = run_on_sim(rig, ctrl, robot, args.cycles, fault_policy=args.fault_policy, report=report)
+    except (DriveError, FunctionSetError, ValueError) as e:
+        print(f"acceldrive run: {e}", file=sys.stderr)
+        return 1
+    rep = res.drive_interface.stats.report()
+    print(f"acceldrive run {args.experiment} on simulator rig {rig!r}: {rep['cycles']} cycles, late {rep['late']}, "
+          f"missing {rep['missing']}; report in {report}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from acceldrive.drive import DriveError, DriveInterface, RobotError, load_robot
+    from acceldrive.experiments.runner import FunctionSetController
+    from acceldrive.functions import FunctionSetError
+
+    fs, robot_file, hooks = _build(args)
+    robot_file = Path(args.robot) if args.robot else robot_file
+    if robot_file is None:
+        print("acceldrive run: this experiment needs --robot ROBOT.toml (no bundled rig)", file=sys.stderr)
+        return 2
+    try:
+        robot = load_robot(robot_file)
+    except RobotError as e:
+        print(f"acceldrive run: {e}", file=sys.stderr)
+        return 2
+    if args.rate_hz:
+        if not 1.0 <= args.rate_hz <= 20000.0:
+            print(f"acceldrive run: --rate-hz {args.rate_hz} outside 1..20000", file=sys.stderr)
+            return 2
+        robot = dataclasses.replace(robot, rate_hz=float(args.rate_hz))
+    if len(robot.joints) != fs.n:
+        print(f"acceldrive run: robot {robot.name!r} has {len(robot.joints)} joints, the {args.experiment} set needs {fs.n}", file=sys.stderr)
+        return 2
+    ctrl = FunctionSetController(fs, hooks=hooks, breakdown_on_fault=args.fault_policy == "report")
+    report = Path(args.report or Path("reports") / f"{args.experiment}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if args.sim:
+        return _run_sim(args, ctrl, robot, report)
+    buses = _open_buses(robot, args)
+    di = DriveInterface(buses, robot, fault_policy=args.fault_policy, missing_limit=args.missing_limit)
+    rc = 0
+    try:
+        di.start(discover_timeout_s=args.discover_timeout_s)
+        di.run(ctrl, args.cycles)
+    except (DriveError, FunctionSetError) as e:
+        print(f"acceldrive run: {e}", file=sys.stderr)
+        rc = 1
+    except KeyboardInterrupt:
+        rc = 130
+    finally:
+        try:
+            di.disable(quiet=True)
+        except Exception:  # noqa: BLE001 - the bus may be gone; the error above is what matters
+            pass
+        ctrl.write_report(report, di, {"experiment": args.experiment, "exit_code": rc})
+        for b in buses.values():
+            b.shutdown()
+    rep = di.stats.report()
+    print(f"acceldrive run {args.experiment}: {rep['cycles']} cycles, late {rep['late']}, missing {rep['missing']}, "
+          f"overruns {rep['overruns']}, mean cycle {rep['cycle_time_mean_us']:.0f} us; report in {report}")
+    return rc
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="run a seed experiment (bilateral, conveying, grasp, parallel-link) on drives",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ex = p.add_subparsers(dest="experiment", metavar="EXPERIMENT")
+    ex.required = True
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--robot", help="robot description TOML (default: the bundled rig of the experiment)")
+    common.add_argument("--bus", action="append", metavar="NAME=INTERFACE:CHANNEL", help="python-can bus for one robot bus (repeatable)")
+    common.add_argument("--interface", help="python-can interface for every bus (socketcan, slcan, pcan, virtual, ...)")
+    common.add_argument("--channel", help="python-can channel for every bus")
+    common.add_argument("--bitrate", type=int, help="nominal bit rate (bit/s)")
+    common.add_argument("--data-bitrate", type=int, help="CAN-FD data bit rate (bit/s)")
+    common.add_argument("--cycles", type=int, default=5000, help="host cycles to run (default 5000)")
+    common.add_argument("--report", help="report folder (default reports/EXPERIMENT-TIMESTAMP)")
+    common.add_argument("--fault-policy", choices=("stop", "report"), default="report",
+                        help="'report': a drive fault becomes an actuator breakdown of the set (torque limit 0); 'stop': disable all")
+    common.add_argument("--discover-timeout-s", type=float, default=0.5)
+    common.add_argument("--sim", nargs="?", const="default", metavar="RIG",
+                        help="run against the simulator in this process (default rig of the experiment: bilateral, linear4)")
+    common.add_argument("--rate-hz", type=float, help="host rate, overrides the robot description's rate_hz")
+    common.add_argument("--missing-limit", type=int, default=3, help="cycles in a row without feedback before a drive counts as faulty")
+    b = ex.add_parser("bilateral", parents=[common], help="chapter 3: stages 1-5 of Table 3.3")
+    b.add_argument("--stage", type=int, choices=(1, 2, 3, 4), default=2, help="stage of Table 3.3 (5 comes at the position limit)")
+    b.add_argument("--switch", help="stage switches during the run, e.g. 2.0:3,4.0:4 (t_s:stage)")
+    b.add_argument("--alpha", type=float, default=1.0, help="position scaling (3.5)")
+    b.add_argument("--beta", type=float, default=1.0, help="force scaling (3.5)")
+    b.add_argument("--friction", type=float, default=0.0, help="viscous friction of each arm (N.m.s/rad), for the passive-object emulation")
+    c = ex.add_parser("conveying", parents=[common], help="4.5.1-4.5.3: four robots, two loads, limits and breakdown")
+    c.add_argument("--breakdown", help="declare this robot's actuator broken (torque limit 0) at --at-s")
+    c.add_argument("--at-s", type=float, default=3.0)
+    g = ex.add_parser("grasp", parents=[common], help="4.5.4: two-arm grasp with two task shifts")
+    g.add_argument("--grasp-at-s", type=float, default=12.0)
+    g.add_argument("--free-at-s", type=float, default=18.0)
+    pl = ex.add_parser("parallel-link", parents=[common], help="4.7: three parallel-link arms, 18 joints (needs --robot)")
+    pl.add_argument("--step", type=int, choices=(1, 2, 3, 4), default=2, help="step of Table 4.5")
+    p.set_defaults(func=cmd_run)
+    for q in (b, c, g, pl):
+        q.set_defaults(func=cmd_run)

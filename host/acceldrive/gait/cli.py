@@ -1,0 +1,112 @@
+"""`acceldrive gait`: the walking planner's figures from the command line.
+
+    acceldrive gait limits     manipulable speed limit of the Table 2.1 biped (2.33-2.41, 2.49, 2.52)
+    acceldrive gait obstacle   footholds past a cuboid obstacle (2.58-2.65), or why there is no way past
+    acceldrive gait shove      lateral shove on the LIPM with stepping-point modification (Fig. 2-15)
+
+Exit code 0 on success, 2 when the request is refused (bad parameter, no way past).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from acceldrive.gait.errors import GaitError
+
+
+def _limits(args: argparse.Namespace) -> int:
+    from acceldrive.gait.biped import RIGHT, BipedModel, nominal_posture
+    from acceldrive.gait.stepping import ManipulableLimits
+
+    m = BipedModel()
+    q = nominal_posture(args.knee_rad)
+    jc, _, jp, _ = m.jacobians(m.fk(q, RIGHT))
+    lim = ManipulableLimits.from_torque(jc, jp, m.inertia(q, RIGHT), args.tau_Nm, args.period_s, args.mass_kg,
+                                        args.height_m)
+    print(f"biped of Table 2.1, knees {args.knee_rad} rad, tau_max {args.tau_Nm} N m, T {args.period_s} s, "
+          f"M {args.mass_kg} kg, h {args.height_m} m")
+    print(f"{'axis':6s} {'r_max m':>9s} {'v_max m/s':>10s} {'T_m s':>7s} {'E_max J':>9s} {'impulse limit N s':>18s}")
+    imp = lim.impulse_limit_Ns(np.zeros(2), np.zeros(2))
+    for i, ax in enumerate(("x", "y")):
+        print(f"{ax:6s} {lim.r_max_m[i]:9.4f} {lim.v_max_m_s[i]:10.4f} {lim.t_m_s[i]:7.3f} {lim.e_max_J[i]:9.4f} "
+              f"{imp[i]:18.3f}")
+    return 0
+
+
+def _obstacle(args: argparse.Namespace) -> int:
+    from acceldrive.gait.obstacle import Cuboid, plan_footholds
+
+    cub = Cuboid.centred(args.x_m, args.ahead_m + args.depth_m / 2.0, args.width_m, args.depth_m, args.height_m)
+    plan = plan_footholds((1, args.half_width_m, 0.0), (-1, -args.half_width_m, -args.stride_m), cub, args.stride_m,
+                          args.w_max_m, args.swing_height_m, args.half_width_m, w_approach_m=args.w_approach_m)
+    print(f"mode: {plan.mode}")
+    for msg in plan.messages:
+        print(f"  {msg}")
+    B = plan.off_limits
+    print(f"off-limits area x [{B.x_min_m:.4f}, {B.x_max_m:.4f}] m, y [{B.y_min_m:.4f}, {B.y_max_m:.4f}] m")
+    for side, x, y in plan.footholds:
+        print(f"  {'right' if side > 0 else 'left ':5s} x {x:+.4f} m  y {y:.4f} m")
+    return 0
+
+
+def _shove(args: argparse.Namespace) -> int:
+    from acceldrive.gait.recovery import LateralGait, simulate_lateral_shove
+
+    g = LateralGait(k_tr_1_s=args.k_tr)
+    r = simulate_lateral_shove(g, args.impulse_Ns, args.time_s, toward_swing_side=not args.over_support,
+                               modify_steps=not args.no_stepping)
+    print(f"impulse {args.impulse_Ns} N s at {args.time_s} s on {g.mass_kg} kg: "
+          f"{'survived' if r.survived else 'FELL at %.3f s' % r.fall_time_s}")
+    print(f"virtual energy after the impulse {r.energy_after_J:.3f} J, E_max {r.e_max_J:.3f} J: "
+          f"{'manipulable' if r.predicted_survive else 'fall predicted'} (2.50)")
+    if r.fall_predicted_at_s is not None:
+        print(f"planner predicted the fall at {r.fall_predicted_at_s:.3f} s")
+    if r.steps_to_recover is not None:
+        print(f"back on the desired sway after {r.steps_to_recover} steps")
+    return 0 if r.survived else 1
+
+
+def _run(func):
+    def wrapped(args: argparse.Namespace) -> int:
+        try:
+            return func(args)
+        except GaitError as exc:
+            print(f"acceldrive gait: refused: {exc}", file=sys.stderr)
+            return 2
+    return wrapped
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("gait", help="biped walking planner figures (thesis chapter 2)",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="gait_command", metavar="SUBCOMMAND")
+    sub.required = True
+    a = sub.add_parser("limits", help="limit of manipulable speed from the torque limits")
+    a.add_argument("--tau-Nm", type=float, default=20.1, help="joint torque limit [N m] (Table 2.2 continuous)")
+    a.add_argument("--period-s", type=float, default=1.0, help="walking cycle T [s]")
+    a.add_argument("--mass-kg", type=float, default=38.4, help="total mass M [kg] (Table 2.2)")
+    a.add_argument("--height-m", type=float, default=0.8, help="pendulum height h_g + d [m]")
+    a.add_argument("--knee-rad", type=float, default=1.0, help="knee angle of the posture [rad]")
+    a.set_defaults(func=_run(_limits))
+    o = sub.add_parser("obstacle", help="footholds past a cuboid obstacle")
+    o.add_argument("--ahead-m", type=float, default=0.85, help="near face distance ahead [m] (2.5.4)")
+    o.add_argument("--x-m", type=float, default=0.0, help="lateral centre [m]")
+    o.add_argument("--width-m", type=float, default=0.17, help="lateral width [m] (Table 2.3)")
+    o.add_argument("--depth-m", type=float, default=0.07, help="depth along travel [m] (Table 2.3)")
+    o.add_argument("--height-m", type=float, default=0.006, help="height [m] (Table 2.3)")
+    o.add_argument("--stride-m", type=float, default=0.10, help="nominal stride [m]")
+    o.add_argument("--w-max-m", type=float, default=0.40, help="largest stride w_max [m]")
+    o.add_argument("--w-approach-m", type=float, default=0.12, help="largest stride to the stamp [m]")
+    o.add_argument("--swing-height-m", type=float, default=0.08, help="swing height h_f [m]")
+    o.add_argument("--half-width-m", type=float, default=0.09, help="feet at +- this [m]")
+    o.set_defaults(func=_run(_obstacle))
+    s = sub.add_parser("shove", help="lateral shove on the LIPM with stepping-point modification")
+    s.add_argument("--impulse-Ns", type=float, default=2.0, help="impulse magnitude [N s] (Fig. 2-15: 2)")
+    s.add_argument("--time-s", type=float, default=9.5, help="time of the impulse [s]")
+    s.add_argument("--k-tr", type=float, default=4.0, help="(2.30) convergence gain [1/s]")
+    s.add_argument("--over-support", action="store_true", help="push over the support foot instead")
+    s.add_argument("--no-stepping", action="store_true", help="fixed footholds, ankle (ZMP) only")
+    s.set_defaults(func=_run(_shove))

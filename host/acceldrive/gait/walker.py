@@ -1,0 +1,358 @@
+"""3-D walking reference from the VSP planner (thesis 2.5.1: eq. 2.53-2.57, with 2.30 and 2.17).
+
+Lateral (x) and travel (y) directions are planned individually, as in the thesis's 3-D
+experiment (2.5.4).  Footholds F[k] alternate sides (even k on +x, the right foot); the
+walking cycle c runs from the middle of the single support on F[c+1] to the middle of the
+single support on F[c+2]; in the thesis's indices i-2, i-1, i, i+1 = c, c+1, c+2, c+3:
+
+* COG: (2.53-2.55) per axis, r relative to the VSP at F[c+1], the VSP moving to F[c+2]
+  during the double support; height constant at h_g (the LIPM plane).
+* swing sole: (2.56, 2.57): the foot from F[c] lands on F[c+2] in the first half, rests
+  through double support, then the foot on F[c+1] swings to F[c+3].
+* stepping point: at the start of cycle c the state at the start of cycle c+1 is predicted
+  (the displacement F[c+2] - F[c+1] is already fixed, its swing is under way) and F[c+3]
+  is chosen so that the divergent component r + r'/w at the start of cycle c+2, relative
+  to F[c+3], is the nominal one, biased by ``k_tr_1_s`` against the offset of the footholds
+  from the desired ones (gradual convergence, the role of 2.30).  Reading: a velocity
+  target as in (2.30) (:func:`~acceldrive.gait.vsp.vsp_delta_convergent`) leaves the
+  divergent mode uncontrolled over a VSP cycle -- in a test a 0.1 mm/s error grew about
+  1000-fold per 2 s cycle -- while the divergent component, which (2.30) with
+  k_tr = w = sqrt(g/h) equals in the classic changeover planner, is what the one stepping
+  point per cycle can and must place.  The stride is limited to
+  [0, stride_max] along y and the step width to [width_min, width_max] along x; a limited
+  foothold is reported (``degraded`` and a message on the cycle), never silently used.
+* ZMP reference: u + d/(h_g + d)(COG - u) (2.17), u the VSP.
+
+Replanning (2.4.1): :meth:`VspWalker.replan_at` takes a COG state measured at any time,
+makes the running cycle pass through it (passive to the disturbance), redirects the landing
+foot if it is still in the air (quintic blend, continuous to the acceleration) and replans
+every foothold after it; :class:`~acceldrive.gait.closedloop.GaitLoop` calls it when the
+measured ZMP leaves the stance sole.  The gait returns to its nominal *relative* state
+by the divergent-component placement; the absolute walking line returns only with
+``k_tr_1_s`` > 0 (see WalkParams), slowly, because each foothold moves the divergent mode.
+
+Support bookkeeping for the whole-body controller: the stance foot is the one on F[c+1]
+until the end of the double support, then the one on F[c+2]; during the double support the
+"swing" task holds the landed sole on F[c+2].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from acceldrive.gait.biped import LEFT, RIGHT
+from acceldrive.gait.errors import InvalidParameter, SpeedBeyondLimit, StrideBeyondReach, require_positive
+from acceldrive.gait.stepping import ManipulableLimits, swing_tip_cycle
+from acceldrive.gait.vsp import (steady_lateral_apex_m, steady_sagittal_mid_velocity_m_s, vsp_cycle_coeffs,
+                                 vsp_cycle_state)
+from acceldrive.gait.wholebody import TaskRef
+
+
+@dataclass(frozen=True)
+class WalkParams:
+    """Walking parameters (SI).  Periods and swing height of section 2.5.4's 2-D experiment."""
+
+    t_single_s: float = 1.0
+    t_double_s: float = 1.0
+    h_g_m: float = 0.53  # COG height (knees bent about 1 rad on the Table 2.1 model)
+    vsp_depth_m: float = 0.27  # d: pendulum height h_g + d = 0.80 m
+    stride_m: float = 0.10  # one foothold to the next, along y
+    half_width_m: float = 0.09  # feet at +-b, under the hips (0.18 m apart)
+    swing_height_m: float = 0.08
+    #: convergence back to the desired footholds (the role of 2.30's gain): the divergent-component
+    #: target is biased by -k_tr x (offset of the last fixed foothold) [m/m].  0 keeps the shifted
+    #: line; 0.1 suits 0.6 s + 0.2 s cycles (29 mm -> 3 mm in 6 steps), 0.008 the 1 s + 1 s cycle
+    #: (153 mm -> 16 mm in 10 steps); larger values oscillate and then diverge (tested).
+    k_tr_1_s: float = 0.0
+    stride_max_m: float = 0.25
+    width_min_m: float = 0.10
+    width_max_m: float = 0.40
+
+    @property
+    def h_m(self) -> float:
+        return self.h_g_m + self.vsp_depth_m
+
+    @property
+    def t_cycle_s(self) -> float:
+        return self.t_single_s + self.t_double_s
+
+
+@dataclass
+class CyclePlan:
+    """One walking cycle: start state relative to the VSP F[c+1] and the VSP displacement."""
+
+    r0_m: np.ndarray  # (2,) x, y
+    v0_m_s: np.ndarray
+    delta_m: np.ndarray  # F[c+2] - F[c+1]
+    degraded: bool = False
+    message: str = ""
+    #: landing foot redirected in mid-swing: (t_from_s, t_to_s, offset_m) -- the swing of (2.56)
+    #: toward the old F[c+2] plus offset x (10 s^3 - 15 s^4 + 6 s^5), s = (tau - t_from)/(t_to - t_from)
+    redirect: tuple[float, float, np.ndarray] | None = None
+
+
+@dataclass
+class WalkSample:
+    """Reference at one instant."""
+
+    task: TaskRef
+    stance: int
+    cycle: int
+    tau_s: float
+    double_support: bool
+    vsp_m: np.ndarray  # (2,)
+    zmp_ref_m: np.ndarray  # (2,)
+    stance_sole_m: np.ndarray  # (3,) foothold of the stance foot
+    other_sole_m: np.ndarray  # (3,) foothold the other foot is on (DS) or heading to
+
+
+class VspWalker:
+    """Plans footholds and COG/swing references for ``n_cycles`` cycles of straight walking."""
+
+    def __init__(self, params: WalkParams | None = None, n_cycles: int = 6,
+                 limits: ManipulableLimits | None = None) -> None:
+        """``limits`` (e.g. :meth:`ManipulableLimits.from_torque` of the biped model): if given, a gait
+        whose planned COG speed exceeds r'_max (2.40) on an axis is refused with SpeedBeyondLimit."""
+        p = params or WalkParams()
+        require_positive("stride_max_m", p.stride_max_m, "m")
+        if n_cycles < 1:
+            raise InvalidParameter(f"n_cycles must be >= 1, got {n_cycles}")
+        if not 0.0 <= p.stride_m <= p.stride_max_m:
+            raise StrideBeyondReach(f"stride {p.stride_m} m is beyond the reach: allowed 0..{p.stride_max_m} m")
+        if not p.width_min_m <= 2.0 * p.half_width_m <= p.width_max_m:
+            raise StrideBeyondReach(f"step width {2 * p.half_width_m} m outside [{p.width_min_m}, {p.width_max_m}] m")
+        self.p = p
+        self.n_cycles = n_cycles
+        self.coeffs = vsp_cycle_coeffs(p.t_single_s, p.t_double_s, p.h_m)
+        self.v_mid = steady_sagittal_mid_velocity_m_s(p.stride_m, self.coeffs)
+        self.apex = abs(steady_lateral_apex_m(2.0 * p.half_width_m, self.coeffs))
+        n_f = n_cycles + 3
+        self.footholds = np.array([self.nominal_foothold(k) for k in range(n_f)])
+        self.cycles: list[CyclePlan] = []
+        r0, v0 = self.nominal_start(0)
+        self.cycles.append(CyclePlan(r0, v0, self.footholds[2] - self.footholds[1]))
+        for c in range(n_cycles - 1):
+            self._plan_next(c)
+        if limits is not None:
+            self.check_speed(limits)
+
+    def check_speed(self, limits: ManipulableLimits) -> np.ndarray:
+        """Peak planned COG speed per axis over one nominal cycle [m/s]; SpeedBeyondLimit if above r'_max."""
+        p = self.p
+        r0, v0 = self.nominal_start(0)
+        t = np.linspace(0.0, p.t_cycle_s, 401)
+        _, v, _, _ = vsp_cycle_state(r0[:, None], v0[:, None], (self.footholds[2] - self.footholds[1])[:, None],
+                                     p.t_single_s, p.t_double_s, p.h_m, t[None, :])
+        peak = np.abs(v).max(axis=1)
+        for i, ax in enumerate("xy"):
+            if peak[i] > limits.v_max_m_s[i]:
+                raise SpeedBeyondLimit(f"planned COG speed {peak[i]:.3f} m/s on axis {ax} is beyond the manipulable "
+                                       f"limit r'_max = {limits.v_max_m_s[i]:.3f} m/s (2.40); lengthen the cycle "
+                                       f"or shorten the stride")
+        return peak
+
+    # ---------------------------------------------------------------- nominal gait
+    def side(self, k: int) -> float:
+        """+1 for the right foot (even k), -1 for the left."""
+        return 1.0 if k % 2 == 0 else -1.0
+
+    def nominal_foothold(self, k: int) -> np.ndarray:
+        return np.array([self.side(k) * self.p.half_width_m, (k - 1) * self.p.stride_m])
+
+    def nominal_start(self, c: int) -> tuple[np.ndarray, np.ndarray]:
+        """Desired state at the start of cycle c, relative to the VSP F[c+1]: over the foot
+        along y at v_mid, at the lateral apex (inside of the foot) with zero lateral velocity."""
+        s = self.side(c + 1)
+        return np.array([-s * self.apex, 0.0]), np.array([0.0, self.v_mid])
+
+    # ---------------------------------------------------------------- stepping-point control
+    def _plan_next(self, c: int) -> None:
+        """Fix F[c+3] from the state at the start of cycle c (2.30), and the start state of c+1."""
+        cp = self.cycles[c]
+        k = self.coeffs
+        # predicted state at the start of cycle c+1, relative to F[c+2]
+        r1 = k.crr * cp.r0_m + k.crv * cp.v0_m_s + k.br * cp.delta_m - cp.delta_m
+        v1 = k.cvr * cp.r0_m + k.cvv * cp.v0_m_s + k.bv * cp.delta_m
+        x_vsp = self.footholds[c + 2]
+        r_cmd, v_cmd = self.nominal_start(c + 2)
+        w = k.omega_rad_s
+        # divergent component r + r'/w at the next mid single support, relative to F[c+3]:
+        # xi' = (a_r + a_v/w) + (b_r - 1 + b_v/w) Delta  with a_* the response to (r1, v1)
+        a_r = k.crr * r1 + k.crv * v1
+        a_v = k.cvr * r1 + k.cvv * v1
+        # converge gradually to the desired footholds (the role of 2.30's gain): bias the
+        # divergent-component target against the offset of the last fixed foothold
+        xi_cmd = r_cmd + v_cmd / w - self.p.k_tr_1_s * (x_vsp - self.nominal_foothold(c + 2))
+        delta = (xi_cmd - a_r - a_v / w) / (k.br - 1.0 + k.bv / w)
+        lim, msg = self._limit(delta, c + 3)
+        self.footholds[c + 3] = x_vsp + lim
+        self.cycles.append(CyclePlan(r1, v1, lim, degraded=bool(msg), message=msg))
+
+    def _limit(self, delta: np.ndarray, k: int) -> tuple[np.ndarray, str]:
+        p = self.p
+        out = delta.copy()
+        s = self.side(k)  # the landing foot's side: delta_x must point that way
+        wx = np.clip(s * delta[0], p.width_min_m, p.width_max_m)
+        out[0] = s * wx
+        out[1] = np.clip(delta[1], 0.0, p.stride_max_m)
+        msg = ""
+        if np.any(np.abs(out - delta) > 1e-12):
+            msg = (f"foothold {k}: displacement ({delta[0]:.3f}, {delta[1]:.3f}) m limited to ({out[0]:.3f}, "
+                   f"{out[1]:.3f}) m (width {p.width_min_m}..{p.width_max_m} m, stride 0..{p.stride_max_m} m)")
+        return out, msg
+
+    def replan(self, c: int, r0_m: np.ndarray, v0_m_s: np.ndarray) -> None:
+        """Replace cycle c's start state by a measured one (relative to F[c+1]) and replan the
+        footholds after it (2.4.1: passive to the disturbance, the stepping points absorb it)."""
+        if not 0 <= c < self.n_cycles:
+            raise InvalidParameter(f"cycle {c} outside 0..{self.n_cycles - 1}")
+        self.cycles[c].r0_m = np.asarray(r0_m, dtype=float)
+        self.cycles[c].v0_m_s = np.asarray(v0_m_s, dtype=float)
+        del self.cycles[c + 1:]
+        for cc in range(c, self.n_cycles - 1):
+            self._plan_next(cc)
+
+    def replan_at(self, t_s: float, cog_xy_m: np.ndarray, cog_v_xy_m_s: np.ndarray,
+                  min_redirect_s: float = 0.1) -> int:
+        """Replan from a COG state measured at any time t (2.4.1): the running cycle's start
+        state is chosen so that (2.53-2.55) pass exactly through the measured state at t (the
+        reference becomes passive to the disturbance: no correction is commanded against it),
+        and the footholds after it are replanned.  If the landing foot is still in the air (more
+        than ``min_redirect_s`` before it lands) it is redirected too, with a quintic blend that
+        keeps the swing's position, velocity and acceleration continuous.  Returns the cycle."""
+        p = self.p
+        c = int(min(max(np.floor(t_s / p.t_cycle_s), 0), self.n_cycles - 1))
+        tau = t_s - c * p.t_cycle_s
+        w = self.coeffs.omega_rad_s
+        cp = self.cycles[c]
+        # response to the VSP motion alone, then invert the homogeneous part (det = 1)
+        gr, gv, _, _ = vsp_cycle_state(0.0, 0.0, cp.delta_m, p.t_single_s, p.t_double_s, p.h_m, tau)
+        r_t = np.asarray(cog_xy_m, dtype=float) - self.footholds[c + 1] - gr
+        v_t = np.asarray(cog_v_xy_m_s, dtype=float) - gv
+        ch, sh = math.cosh(w * tau), math.sinh(w * tau)
+        r0 = ch * r_t - sh / w * v_t
+        v0 = -w * sh * r_t + ch * v_t
+        t_land = p.t_single_s / 2.0
+        if tau < t_land - min_redirect_s and cp.redirect is None:
+            # the landing foot is still in the air: move it (2.4.1, "l_ch is also replanned") so
+            # that the divergent component at the next mid single support is the nominal one
+            k = self.coeffs
+            a_r = k.crr * r0 + k.crv * v0
+            a_v = k.cvr * r0 + k.cvv * v0
+            r_cmd, v_cmd = self.nominal_start(c + 1)
+            delta = (r_cmd + v_cmd / w - a_r - a_v / w) / (k.br - 1.0 + k.bv / w)
+            lim, msg = self._limit(delta, c + 2)
+            off = lim - cp.delta_m
+            self.footholds[c + 2] = self.footholds[c + 1] + lim
+            cp.delta_m = lim
+            cp.redirect = (tau, t_land, off)
+            cp.degraded, cp.message = bool(msg), msg
+        self.replan(c, r0, v0)
+        return c
+
+    # ---------------------------------------------------------------- given footholds
+    @classmethod
+    def from_footholds(cls, footholds_m: np.ndarray, params: WalkParams | None = None,
+                       tail_cycles: int = 3) -> "VspWalker":
+        """Walker over a given foothold sequence F[0..K-1] (e.g. from
+        :func:`~acceldrive.gait.obstacle.plan_footholds`), F[0] the foot swinging at t = 0 and F[1]
+        the support.  The sequence is extended by ``tail_cycles`` nominal strides.
+
+        The COG plan is the bounded solution of (2.53-2.55) for this VSP motion: the divergent
+        component xi = r + r'/w is integrated backward from the nominal gait at the end,
+        xi_0 = e^{-w Tc} (xi_next + Delta) + w int_0^Tc e^{-w s} u(s) ds, and the convergent one
+        eta = r - r'/w forward from the nominal start; r0 = (xi + eta)/2, r0' = w (xi - eta)/2."""
+        p = params or WalkParams()
+        F = np.asarray(footholds_m, dtype=float)
+        if F.ndim != 2 or F.shape[1] != 2 or F.shape[0] < 4:
+            raise InvalidParameter(f"footholds must be a (K >= 4, 2) array of (x, y) [m], got shape {F.shape}")
+        steps = np.diff(F, axis=0)
+        for i, d in enumerate(steps):
+            if d[1] < -1e-12 or d[1] > p.stride_max_m + 1e-12 or not (
+                    p.width_min_m - 1e-12 <= abs(d[0]) <= p.width_max_m + 1e-12):
+                raise StrideBeyondReach(f"foothold {i + 1}: step ({d[0]:.3f}, {d[1]:.3f}) m outside the reach "
+                                        f"(width {p.width_min_m}..{p.width_max_m} m, stride 0..{p.stride_max_m} m)")
+        tail = [F[-1] + np.array([F[-2][0] - F[-1][0], (j + 1) * p.stride_m]) if j % 2 == 0
+                else F[-1] + np.array([0.0, (j + 1) * p.stride_m]) for j in range(tail_cycles + 1)]
+        F = np.vstack([F, tail])
+        self = cls.__new__(cls)
+        self.p = p
+        self.n_cycles = F.shape[0] - 3
+        self.coeffs = vsp_cycle_coeffs(p.t_single_s, p.t_double_s, p.h_m)
+        self.v_mid = steady_sagittal_mid_velocity_m_s(p.stride_m, self.coeffs)
+        self.apex = abs(steady_lateral_apex_m(2.0 * p.half_width_m, self.coeffs))
+        self.footholds = F
+        w, tc = self.coeffs.omega_rad_s, self.coeffs.t_cycle_s
+        t1, t2 = p.t_single_s / 2.0, p.t_single_s / 2.0 + p.t_double_s
+        g_xi = (math.exp(-w * t1) / (w * p.t_double_s) * (1.0 - math.exp(-w * p.t_double_s) * (1.0 + w * p.t_double_s))
+                + math.exp(-w * t2) - math.exp(-w * tc))
+        deltas = [F[c + 2] - F[c + 1] for c in range(self.n_cycles)]
+        # nominal relative xi at the end: sway apex inside the foot, over it along y
+        s_end = 1.0 if (self.n_cycles + 1) % 2 == 0 else -1.0
+        xi = np.array([-s_end * self.apex, self.v_mid / w])
+        xis = [None] * self.n_cycles
+        for c in range(self.n_cycles - 1, -1, -1):
+            xi = math.exp(-w * tc) * (xi + deltas[c]) + g_xi * deltas[c]
+            xis[c] = xi
+        r_n, v_n = self.nominal_start(0)
+        eta = r_n - v_n / w
+        self.cycles = []
+        for c in range(self.n_cycles):
+            r0, v0 = (xis[c] + eta) / 2.0, w * (xis[c] - eta) / 2.0
+            self.cycles.append(CyclePlan(r0, v0, deltas[c]))
+            r, v, _, _ = vsp_cycle_state(r0, v0, deltas[c], p.t_single_s, p.t_double_s, p.h_m, tc)
+            eta = (r - v / w) - deltas[c]
+        return self
+
+    # ---------------------------------------------------------------- references
+    @property
+    def duration_s(self) -> float:
+        return self.n_cycles * self.p.t_cycle_s
+
+    def cog_state(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, float]:
+        """Absolute horizontal COG (p, v, a), VSP, cycle index and time into the cycle."""
+        p = self.p
+        c = int(min(max(np.floor(t_s / p.t_cycle_s), 0), self.n_cycles - 1))
+        tau = t_s - c * p.t_cycle_s
+        cp = self.cycles[c]
+        r, v, a, u = vsp_cycle_state(cp.r0_m, cp.v0_m_s, cp.delta_m, p.t_single_s, p.t_double_s, p.h_m, tau)
+        base = self.footholds[c + 1]
+        return base + r, v, a, base + u, c, tau
+
+    def sample(self, t_s: float) -> WalkSample:
+        """Task references, stance foot and ZMP reference at time t."""
+        p = self.p
+        pos, vel, acc, u, c, tau = self.cog_state(t_s)
+        F = self.footholds
+        cp = self.cycles[c]
+        l_land = F[c + 2] if cp.redirect is None else F[c + 2] - cp.redirect[2]
+        sw = swing_tip_cycle(tau, F[c], l_land, F[c + 1], F[c + 3], p.t_single_s, p.t_double_s, p.swing_height_m)
+        if cp.redirect is not None and tau <= p.t_single_s / 2.0 + p.t_double_s:
+            t0, t1, off = cp.redirect
+            sg = min(max((tau - t0) / (t1 - t0), 0.0), 1.0)
+            b = sg ** 3 * (10.0 - 15.0 * sg + 6.0 * sg * sg)
+            bd = 30.0 * sg * sg * (1.0 - sg) ** 2 / (t1 - t0) if 0.0 < sg < 1.0 else 0.0
+            bdd = 60.0 * sg * (1.0 - sg) * (1.0 - 2.0 * sg) / (t1 - t0) ** 2 if 0.0 < sg < 1.0 else 0.0
+            sw = type(sw)(sw.pos_m + off * b, sw.vel_m_s + off * bd, sw.acc_m_s2 + off * bdd, sw.h_m, sw.hd_m_s,
+                          sw.hdd_m_s2)
+        ds_end = p.t_single_s / 2.0 + p.t_double_s
+        in_ds = p.t_single_s / 2.0 <= tau <= ds_end
+        k_st = c + 1 if tau <= ds_end else c + 2  # same boundary as swing_tip_cycle (2.56)
+        k_other = c + 2 if tau <= ds_end else c + 3
+        stance = RIGHT if k_st % 2 == 0 else LEFT
+        task = TaskRef(cog_p_m=np.array([pos[0], pos[1], p.h_g_m]), cog_v_m_s=np.array([vel[0], vel[1], 0.0]),
+                       cog_a_m_s2=np.array([acc[0], acc[1], 0.0]),
+                       swing_p_m=np.array([sw.pos_m[0], sw.pos_m[1], sw.h_m]),
+                       swing_v_m_s=np.array([sw.vel_m_s[0], sw.vel_m_s[1], sw.hd_m_s]),
+                       swing_a_m_s2=np.array([sw.acc_m_s2[0], sw.acc_m_s2[1], sw.hdd_m_s2]))
+        zmp = u + p.vsp_depth_m / p.h_m * (pos - u)
+        return WalkSample(task=task, stance=stance, cycle=c, tau_s=tau, double_support=in_ds, vsp_m=u, zmp_ref_m=zmp,
+                          stance_sole_m=np.array([F[k_st][0], F[k_st][1], 0.0]),
+                          other_sole_m=np.array([F[k_other][0], F[k_other][1], 0.0]))
+
+    @property
+    def messages(self) -> list[str]:
+        return [cp.message for cp in self.cycles if cp.message]

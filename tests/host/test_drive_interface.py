@@ -1,0 +1,299 @@
+"""Drive interface against fake drives (tests/host/fake_drive.py) over python-can's virtual bus."""
+
+import math
+import uuid
+
+import can
+import numpy as np
+import pytest
+
+from fake_drive import FakeDrive, FakeDriveBus
+from acceldrive.drive import (
+    DriveFault, DriveInterface, DriveNotFound, ParamRefused, RobotError, VersionMismatch, load_robot,
+)
+from acceldrive.protocol import PROTOCOL
+
+RATE = 100.0  # 10 ms cycles: room for thread wake-ups on a loaded 2-core machine
+
+
+def robot_toml(joints, buses=(("main", True),), rate=RATE):
+    s = f"[robot]\nname = 'test'\nrate_hz = {rate}\n"
+    for b, fd in buses:
+        s += f"[bus.{b}]\nfd = {'true' if fd else 'false'}\n"
+    for name, node, bus, slot in joints:
+        s += (f"[[joint]]\nname = '{name}'\nnode = {node}\nbus = '{bus}'\ngear_ratio = 33.0\ncounts_per_rev = 8192\n"
+              f"ref_slot = {slot}\nacc_max_rad_s2 = 500.0\n[joint.params]\nj_nominal_kgm2 = 0.00001\n")
+    return s
+
+
+def channel():
+    return "ad-test-" + uuid.uuid4().hex
+
+
+TWO = [("master", 1, "main", 0), ("slave", 2, "main", 1)]
+
+
+def _host(ch):
+    return can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
+
+
+def test_startup_and_closed_loop_on_one_fd_bus():
+    ch = channel()
+    drives = [FakeDrive(1, dt_s=1 / RATE), FakeDrive(2, dt_s=1 / RATE)]
+    robot = load_robot(robot_toml(TWO))
+    with FakeDriveBus(ch, drives):
+        bus = _host(ch)
+        try:
+            di = DriveInterface({"main": bus}, robot, missing_limit=10 ** 6)  # faults are tested below
+            di.start()
+            assert all(d.state == "Enabled" for d in drives)
+            assert drives[0].p("gear_ratio") == pytest.approx(33.0) and drives[1].p("ref_slot") == 1
+            assert drives[0].p("ref_form") == 0  # the smallest frame that fits 2 slots: AccRefC8
+            target = np.array([0.5, -0.3])
+            seen = []
+
+            def ctrl(st):
+                a = 40.0 * (target - st.pos_rad) - 12.0 * st.vel_rad_s
+                seen.append(a)
+                return a
+
+            stats = di.run(ctrl, 300)
+            di.disable()
+        finally:
+            bus.shutdown()
+    rep = stats.report()
+    print("closed loop:", {k: rep[k] for k in ("cycles", "late", "missing", "stale", "overruns", "cycle_time_mean_us", "cycle_time_max_us")})
+    assert np.allclose(di._last.pos_rad, target, atol=2e-3)  # positions reached within 2 mrad
+    assert drives[0].seq_errors == 0 and drives[0].crc_errors == 0  # E2E counter and CRC accepted every frame
+    # the drive decoded the references the controller asked, to the 0.05 rad/s^2 resolution
+    refs = np.array(drives[1].refs_received[-50:])
+    asked = np.clip(np.array([a[1] for a in seen[-51:-1]]), -500, 500)
+    assert np.abs(refs - asked).max() <= 0.025 + 1e-9
+
+
+def test_two_buses_classic_and_fd_and_count_unwrap():
+    ch_a, ch_b = channel(), channel()
+    da = FakeDrive(1, dt_s=1 / RATE, start_counts=2 ** 31 - 2000)  # crosses the int32 wrap
+    db = FakeDrive(3, dt_s=1 / RATE)
+    robot = load_robot(robot_toml([("a", 1, "can0", 0), ("b", 3, "can1", 0)], buses=(("can0", False), ("can1", True))))
+    with FakeDriveBus(ch_a, [da], fd=False), FakeDriveBus(ch_b, [db]):
+        ba, bb = _host(ch_a), _host(ch_b)
+        try:
+            di = DriveInterface({"can0": ba, "can1": bb}, robot, missing_limit=10 ** 6)
+            di.start()
+            assert da.p("fb_form") == 0 and db.p("fb_form") == 1  # classic pair vs FbFd
+            assert da.p("ref_form") == 0  # AccRefC8 on the classic bus
+            start = {}
+            fresh = []
+
+            def ctrl(st):
+                if not start:
+                    start["q"] = st.pos_rad.copy()
+                if st.fresh.all():
+                    fresh.append((st.cycle, st.pos_rad.copy()))
+                return np.array([200.0, -100.0]) * (st.cycle < 100)
+
+            di.run(ctrl, 150)
+            di.disable()
+        finally:
+            ba.shutdown()
+            bb.shutdown()
+    (c0, q0), (cyc, q_last) = fresh[0], fresh[-1]
+    moved = q_last - q0
+    # joint a moved ~ 0.5 * 200 * 0.4^2 + 200 * 0.4 * 0.2 = 32 rad forward across the wrap, without a 2^32-count jump
+    crossed = da.start_counts + da.pos_rad * 33 / (2 * math.pi) * 8192 > 2 ** 31
+    print("two buses: joint motion rad", moved, "counts crossed the int32 wrap:", crossed)
+    assert crossed
+    # host and drive agree on the motion to one encoder count (2 pi / 8192 / 33 = 23 urad), joint side
+    assert moved[0] == pytest.approx(da.pos_history[cyc] - da.pos_history[c0], abs=5e-5)
+    assert moved[1] == pytest.approx(db.pos_history[cyc] - db.pos_history[c0], abs=5e-5)
+    assert moved[0] > 20.0 and moved[1] < -10.0
+
+
+def test_command_acks_in_any_order():
+    ch = channel()
+    drives = [FakeDrive(1), FakeDrive(2)]
+    with FakeDriveBus(ch, drives, reverse_acks=True):
+        bus = _host(ch)
+        try:
+            di = DriveInterface({"main": bus}, load_robot(robot_toml(TWO)))
+            di.start()  # node 2 answers Enable before node 1
+            assert [x.state for x in di.info] == ["Enabled", "Enabled"]
+            di.disable()
+        finally:
+            bus.shutdown()
+    assert all(d.state == "Idle" for d in drives)
+
+
+def test_version_mismatch_refused_before_enable():
+    ch = channel()
+    drives = [FakeDrive(1, proto=(2, 0)), FakeDrive(2, firmware=(0, 9, 1))]
+    robot = load_robot(robot_toml(TWO).replace("rate_hz", "firmware_min = [1, 0, 0]\nrate_hz"))
+    with FakeDriveBus(ch, drives):
+        bus = _host(ch)
+        try:
+            di = DriveInterface({"main": bus}, robot)
+            with pytest.raises(VersionMismatch, match=r"master \(node 1\): protocol 2\.0.*slave \(node 2\): firmware 0\.9\.1 older"):
+                di.start()
+        finally:
+            bus.shutdown()
+    assert all(d.state == "Idle" for d in drives)
+
+
+def test_missing_drive_named():
+    ch = channel()
+    with FakeDriveBus(ch, [FakeDrive(1)]):
+        bus = _host(ch)
+        try:
+            di = DriveInterface({"main": bus}, load_robot(robot_toml(TWO)))
+            with pytest.raises(DriveNotFound, match=r"slave \(node 2 on bus 'main'"):
+                di.start(discover_timeout_s=0.1)
+        finally:
+            bus.shutdown()
+
+
+def test_refused_parameters_reported_with_result_code():
+    ch = channel()
+    drives = [FakeDrive(1, refuse={"gear_ratio": "OutOfRange"}), FakeDrive(2)]
+    toml = robot_toml(TWO).replace("j_nominal_kgm2 = 0.00001\n[[joint]]\nname = 'slave'", "j_nominal_kgm2 = 0.00001\n[[joint]]\nname = 'slave'", 1)
+    toml += "current_limit_A = 40.0\n"  # outside params.toml's 0..32 A: the drive answers OutOfRange
+    with FakeDriveBus(ch, drives):
+        bus = _host(ch)
+        try:
+            di = DriveInterface({"main": bus}, load_robot(toml))
+            with pytest.raises(ParamRefused) as ei:
+                di.start()
+        finally:
+            bus.shutdown()
+    assert ("master", "gear_ratio", 33.0, "OutOfRange") in ei.value.refusals
+    assert ("slave", "current_limit_A", 40.0, "OutOfRange") in ei.value.refusals
+    assert all(d.state == "Idle" for d in drives)  # nothing enabled
+
+
+def test_late_feedback_and_malformed_frames_counted():
+    ch = channel()
+    drives = [FakeDrive(1, dt_s=1 / RATE, delay_s=0.005), FakeDrive(2, dt_s=1 / RATE)]
+    with FakeDriveBus(ch, drives):
+        bus = _host(ch)
+        junk = can.Bus(interface="virtual", channel=ch)
+        try:
+            di = DriveInterface({"main": bus}, load_robot(robot_toml(TWO)), fb_deadline_s=0.002, fault_policy="report")
+            di.start()
+            junk.send(can.Message(arbitration_id=PROTOCOL.frame_id("FbFd", 2), data=b"\x01\x02", is_extended_id=False))
+            junk.send(can.Message(arbitration_id=0x7F0 & 0x37F, data=b"\x00" * 8, is_extended_id=False))
+            di.run(lambda st: np.zeros(2), 40)
+            di.disable()
+        finally:
+            junk.shutdown()
+            bus.shutdown()
+    rep = di.stats.report()
+    print("late/malformed:", rep)
+    assert rep["per_joint_late"].get("master", 0) >= 35  # the 5 ms answers arrive after the 2 ms deadline
+    assert rep["per_joint_late"].get("slave", 0) <= 20  # the prompt drive is late only on scheduling hiccups
+    assert rep["per_joint_missing"]["master"] == 40
+    assert rep["malformed"].get("FrameTooShort", 0) == 1
+    assert sum(rep["malformed"].values()) == 2
+
+
+def test_fault_policies():
+    for policy in ("stop", "report"):
+        ch = channel()
+        drives = [FakeDrive(1, dt_s=1 / RATE, fault_after_syncs=20), FakeDrive(2, dt_s=1 / RATE)]
+        seen = []
+        with FakeDriveBus(ch, drives):
+            bus = _host(ch)
+            try:
+                di = DriveInterface({"main": bus}, load_robot(robot_toml(TWO)), fault_policy=policy, missing_limit=10 ** 6)
+                di.start()
+
+                def ctrl(st):
+                    seen.append(st.fault.copy())
+                    return np.array([10.0, 10.0])
+
+                if policy == "stop":
+                    with pytest.raises(DriveFault, match="master"):
+                        di.run(ctrl, 60)
+                    assert drives[1].state == "Idle"  # every drive disabled
+                else:
+                    di.run(ctrl, 60)
+                    assert np.array(seen)[-1].tolist() == [True, False]  # reported to the controller
+                    assert drives[0].refs_received[-1] == 0.0 and drives[1].refs_received[-1] == 10.0
+                    assert di.stats.faults == 1
+                    di.disable(quiet=True)
+            finally:
+                bus.shutdown()
+
+
+def test_robot_description_errors():
+    with pytest.raises(RobotError, match="joint 'slave'.*bus 'nope' is not declared"):
+        load_robot(robot_toml([("master", 1, "main", 0), ("slave", 2, "nope", 1)]))
+    with pytest.raises(RobotError, match="node 1 on bus 'main' used twice"):
+        load_robot(robot_toml([("master", 1, "main", 0), ("slave", 1, "main", 1)]))
+    with pytest.raises(RobotError, match="unknown drive parameter 'j_nominal'"):
+        load_robot(robot_toml(TWO).replace("j_nominal_kgm2", "j_nominal"))
+    with pytest.raises(RobotError, match="TOML error"):
+        load_robot("[robot\n")
+    with pytest.raises(RobotError, match="no joint named 'elbow'"):
+        load_robot(robot_toml(TWO)).index("elbow")
+    with pytest.raises(RobotError, match="slot 3"):
+        load_robot(robot_toml([("a", 1, "main", 3)], buses=(("main", False),)))
+
+
+class SteppedClock:
+    """A clock handed in (as the simulator's lockstep clock would be): time moves only when asked."""
+
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep_until(self, t_s: float) -> None:
+        self.t = max(self.t, t_s)
+
+
+def test_clock_handed_in_paces_the_loop():
+    ch = channel()
+    drives = [FakeDrive(1, dt_s=1e-3), FakeDrive(2, dt_s=1e-3)]
+    clock = SteppedClock()
+    with FakeDriveBus(ch, drives):
+        bus = _host(ch)
+        try:
+            # the clock stands still while waiting, so the deadline is also the real-time wait budget
+            di = DriveInterface({"main": bus}, load_robot(robot_toml(TWO, rate=1000.0)), clock=clock, fb_deadline_s=0.05,
+                                missing_limit=10 ** 6)
+            di.start()
+            di.run(lambda st: np.zeros(2), 300)
+            di.disable()
+        finally:
+            bus.shutdown()
+    hts = np.array(drives[0].sync_host_times_us)
+    steps = np.diff(hts)
+    print("stepped clock: SYNC host-time steps (us)", np.unique(steps), "missing", di.stats.missing)
+    assert len(hts) == 300 and np.all(steps == 1000)  # HostTime follows the handed-in clock exactly, 1 ms per cycle
+    assert clock.t == pytest.approx(100.0 + 299e-3)
+    assert di.stats.missing == 0  # the clock does not advance while waiting: no false deadline misses
+
+
+def test_cycle_overruns_counted():
+    ch = channel()
+    drives = [FakeDrive(1, dt_s=1 / RATE), FakeDrive(2, dt_s=1 / RATE)]
+    import time as _time
+    with FakeDriveBus(ch, drives):
+        bus = _host(ch)
+        try:
+            di = DriveInterface({"main": bus}, load_robot(robot_toml(TWO)), missing_limit=10 ** 6)
+            di.start()
+
+            def slow(st):
+                if st.cycle % 5 == 0:
+                    _time.sleep(1.5 / RATE)  # 15 ms of work in a 10 ms cycle
+                return np.zeros(2)
+
+            di.run(slow, 40)
+            di.disable()
+        finally:
+            bus.shutdown()
+    print("overruns:", di.stats.overruns, "max cycle us", round(di.stats.cycle_time_max_s * 1e6))
+    assert di.stats.overruns >= 8  # every fifth cycle of 40
+    assert di.stats.cycle_time_max_s > 1 / RATE

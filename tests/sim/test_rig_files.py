@@ -1,0 +1,115 @@
+"""Rig files: every shipped rig loads and matches the seed's tables; bad files name the file and field."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pybullet as p
+import pytest
+
+from acceldrive.sim.rig import RIGS_DIR, RigError, load_rig
+from acceldrive.sim.world import PhysicsWorld
+
+RIGS = ["flywheel", "bilateral", "linear4", "biped3d", "biped2d"]
+
+
+@pytest.fixture()
+def client():
+    c = p.connect(p.DIRECT)
+    yield c
+    p.disconnect(c)
+
+
+@pytest.mark.parametrize("name", RIGS)
+def test_every_rig_loads_in_pybullet_with_its_joints_found_by_name(name, client):
+    rig = load_rig(name)
+    world = PhysicsWorld(rig, client)
+    assert len(world.driven) == len(rig.joints)
+    for jc, k in zip(rig.joints, world.driven):
+        assert p.getJointInfo(world.body, k, physicsClientId=client)[1].decode() == jc.name
+        # pitfalls: no default damping, velocity cap raised
+        dyn = p.getJointInfo(world.body, k, physicsClientId=client)
+        assert dyn[6] == 0.0  # joint damping
+
+
+def test_seed_tables_reach_pybullet(client):
+    fly = PhysicsWorld(load_rig("flywheel"), client)
+    izz = p.getDynamicsInfo(fly.body, 0, physicsClientId=client)[2][2]
+    assert math.isclose(izz, 0.003 + 1.34e-5, rel_tol=1e-6)  # Table 5.1 flywheel + RE40 rotor
+    biped = PhysicsWorld(load_rig("biped3d"), client)
+    total = sum(p.getDynamicsInfo(biped.body, i, physicsClientId=client)[0] for i in range(-1, 10))
+    assert math.isclose(total, 15.0 + 2 * (2.6 + 3.5 + 3.4 + 2.6 + 2.0), rel_tol=1e-9)  # Table 2.1
+    bil = load_rig("bilateral")
+    assert bil.joints[0].encoder.counts_per_rev == 4 * 2048 and bil.joints[0].motor.gear_ratio == 33.0
+
+
+def test_urdfs_are_up_to_date():
+    r = subprocess.run([sys.executable, "-m", "acceldrive.sim.rigs_gen", "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+def _copy_rig(tmp_path: Path, name: str = "flywheel") -> Path:
+    shutil.copy(RIGS_DIR / f"{name}.urdf", tmp_path / f"{name}.urdf")
+    dst = tmp_path / f"{name}.toml"
+    shutil.copy(RIGS_DIR / f"{name}.toml", dst)
+    return dst
+
+
+@pytest.mark.parametrize("old,new,expect", [
+    ("kt_Nm_A = 0.0603", "kt_Nm_A = -1.0", r"flywheel.toml: defaults.motor.kt_Nm_A: expected a number >= 0"),
+    ("pulses_per_rev = 500", 'pulses_per_rev = "many"', r"defaults.encoder.pulses_per_rev: expected an integer"),
+    ('name = "wheel_joint"', 'name = "no_such_joint"', r"joint\[0\].name: 'no_such_joint' is not a joint of flywheel.urdf"),
+    ("dob_cutoff_rad_s = 20.0", "dob_cutoff_rad_s = 0.5", r"joint\[0\].drive.dob_cutoff_rad_s: expected a number >= 1.0"),
+    ("vel_method = 3", "vel_method = 3\nno_param = 1", r"joint\[0\].drive.no_param: not a drive parameter"),
+    ("dt_s = 1e-4", "dt_s = 3e-4", r"host.period_s = 0.001 is not a whole number of physics.dt_s"),
+    ("[host]", "[host]\nperiod_ms = 1", r"host.period_ms: unknown field"),
+    ('mode = "fd"', 'mode = "ethernet"', r"bus.mode: expected one of \['classic', 'fd'\]"),
+    ("[rig]", "[rig\n", r"flywheel.toml: TOML syntax"),
+])
+def test_bad_toml_names_file_and_field(tmp_path, old, new, expect):
+    path = _copy_rig(tmp_path)
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(RigError, match=expect):
+        load_rig(path)
+
+
+@pytest.mark.parametrize("old,new,expect", [
+    ('<mass value="0.9375"/>', '<mass value="heavy"/>', r"link 'wheel': inertial/mass/@value missing or not a number"),
+    ('<child link="wheel"/>', '<child link="whel"/>', r"joint 'wheel_joint': <child link='whel'> is not a link"),
+    ('</robot>', '</robo>', r"flywheel.urdf:\d+:\d+: malformed XML"),
+    ('izz="0.003"', 'izz="-0.003"', r"inertia/@izz = -0.003 is negative"),
+])
+def test_bad_urdf_names_file_and_element(tmp_path, old, new, expect):
+    path = _copy_rig(tmp_path)
+    urdf = tmp_path / "flywheel.urdf"
+    text = urdf.read_text()
+    assert old in text, old
+    urdf.write_text(text.replace(old, new, 1))
+    with pytest.raises(RigError, match=expect):
+        load_rig(path)
+
+
+def test_unknown_rig_name_lists_the_rigs():
+    with pytest.raises(RigError, match=r"rigs: \[.*'flywheel'"):
+        load_rig("no_such_rig")
+
+
+def test_terrains_are_where_the_seed_puts_them(client):
+    PhysicsWorld(load_rig("biped2d"), client)  # flat, then 10 degrees up from 0.3 m ahead (2.6.5)
+    for x in (0.5, 1.0):
+        hit = p.rayTest([x, 0.3, 1.0], [x, 0.3, -1.0], physicsClientId=client)[0]
+        assert hit[3][2] == pytest.approx((x - 0.3) * math.tan(math.radians(10.0)), abs=1e-3)
+    hit = p.rayTest([0.1, 0.3, 1.0], [0.1, 0.3, -1.0], physicsClientId=client)[0]
+    assert hit[3][2] == pytest.approx(0.0, abs=1e-6)  # flat before the slope
+    p.resetSimulation(physicsClientId=client)
+    PhysicsWorld(load_rig("biped3d"), client)  # Table 2.3 cuboid, 0.006 m high, 0.85 m ahead
+    hit = p.rayTest([0.85, 0.0, 1.0], [0.85, 0.0, -1.0], physicsClientId=client)[0]
+    assert hit[3][2] == pytest.approx(0.006, abs=1e-6)
+    hit = p.rayTest([0.85 + 0.04, 0.0, 1.0], [0.85 + 0.04, 0.0, -1.0], physicsClientId=client)[0]
+    assert hit[3][2] == pytest.approx(0.0, abs=1e-6)  # beyond its 0.07 m depth

@@ -1,0 +1,137 @@
+"""`acceldrive flash can` against emulated drives (application + CAN bootloader) on a virtual bus."""
+
+from __future__ import annotations
+
+import random
+import struct
+import zlib
+
+import can
+import pytest
+
+from acceldrive.cli import main as cli_main
+from acceldrive.sim.bootemu.canboot import BootDriveConfig, CanBootBus, CanBootDrive, image_check
+from acceldrive.tools.canflash import CanFlasher, CanFlashRefused, robot_nodes
+from acceldrive.tools.image import Image
+
+APP_BASE = 0x08002000
+
+
+def app_image(size=6000, hw=1, seed=1, sp=0x20008000) -> bytes:
+    r = random.Random(seed)
+    img = bytearray(r.getrandbits(8) for _ in range(size))
+    struct.pack_into("<II", img, 0, sp, APP_BASE + 0x241)
+    struct.pack_into("<8I", img, 0x200, 0x4D494441, 1, size, hw, 0x010203, 0, 0, 0)
+    struct.pack_into("<I", img, 0x21C, zlib.crc32(bytes(img[0x220:]), zlib.crc32(bytes(img[:0x21C]))))
+    return bytes(img)
+
+
+def _image(blob: bytes) -> Image:
+    return Image("<test>", "bin", [(APP_BASE, blob)])
+
+
+@pytest.fixture
+def channel(request):
+    return f"flash-{request.node.name}"
+
+
+def _host(channel):
+    return can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+
+
+@pytest.mark.parametrize("fd", [False, True])
+def test_flash_one_node_from_the_application(channel, fd):
+    drive = CanBootDrive(BootDriveConfig(node=5, fw_version=(9, 9, 9)))
+    blob = app_image()  # header fw_version 1.2.3
+    with CanBootBus([drive], channel), _host(channel) as bus:
+        rep = CanFlasher(bus, 5, fd=fd).flash(_image(blob))
+    assert bytes(drive.flash[:len(blob)]) == blob
+    assert drive.mode == "app" and drive.boots == 1 and rep.booted
+    assert (rep.identity["FwMajor"], rep.identity["FwMinor"], rep.identity["FwPatch"]) == (1, 2, 3)
+    assert not [e for e in rep.events if e.startswith("warning")]
+    assert rep.crc == image_check(drive.cfg, bytes(drive.flash))[1]
+    assert drive.refused_total == 0 and rep.resent == 0
+    assert drive.log[0] == ("EnterBootloader", "ok")
+    assert drive.erase_count[:3] == [1, 1, 1] and drive.erase_count[3] == 0  # 6000 bytes: 3 pages of 2 KiB
+    assert rep.frames_sent == 2 + 1 + 2 + 1 + 1 + 1 + 1 + -(-len(blob) // (63 if fd else 7))
+
+
+@pytest.mark.parametrize("mode,cut,down_s", [("glitch", 300, 0.25), ("glitch", 300, 1.0), ("glitch", 701, 1.0),
+                                             ("reset", 400, 0.25), ("reset", 400, 1.0)])
+def test_link_cut_part_way(channel, mode, cut, down_s):
+    """Short cuts are ridden out by resending (5 x 0.1 s); longer ones by reconnecting and resuming."""
+    drive = CanBootDrive(BootDriveConfig(node=2), cut_after_frames=cut, down_s=down_s, cut_mode=mode)
+    blob = app_image(seed=2)
+    events = []
+    with CanBootBus([drive], channel), _host(channel) as bus:
+        rep = CanFlasher(bus, 2, log=events.append).flash(_image(blob))
+    assert drive.cuts == 1 and bytes(drive.flash[:len(blob)]) == blob and rep.booted
+    text = "\n".join(events)
+    assert rep.resent >= 1
+    if mode == "glitch" and down_s < 0.5:
+        assert rep.restarts == 0 and rep.resumed_at == [] and drive.erase_count[0] == 1
+    elif mode == "glitch":
+        assert rep.restarts == 0 and len(rep.resumed_at) == 1
+        assert rep.resumed_at[0] % 8 == 0 and 0 < rep.resumed_at[0] < len(blob)
+        assert "continuing at byte" in text
+        assert drive.erase_count[0] == 1  # nothing erased twice
+    else:
+        assert rep.restarts == 1 and "erasing and writing again from the start" in text
+        assert drive.erase_count[0] == 2
+
+
+def test_drive_silent_for_good(channel):
+    drive = CanBootDrive(BootDriveConfig(node=2), cut_after_frames=200, down_s=30.0)
+    with CanBootBus([drive], channel), _host(channel) as bus:
+        with pytest.raises(Exception, match="bootloader is intact: run the same command again"):
+            CanFlasher(bus, 2, reconnect_s=0.5).flash(_image(app_image()))
+    assert drive.mode == "bootloader"
+
+
+def test_refusals_before_erasing(channel):
+    drive = CanBootDrive(BootDriveConfig(node=1, hw_type=1, app_size=8 * 1024))
+    with CanBootBus([drive], channel), _host(channel) as bus:
+        with pytest.raises(CanFlashRefused, match="image is for Stm32G474, the drive is a Stm32G431"):
+            CanFlasher(bus, 1).flash(_image(app_image(hw=2)))
+        with pytest.raises(CanFlashRefused, match="exceeds the application area of 8192 bytes"):
+            CanFlasher(bus, 1).flash(_image(app_image(size=9000)))
+        bad = bytearray(app_image())
+        bad[3000] ^= 1
+        with pytest.raises(CanFlashRefused, match="CRC-32 .* differs from the header"):
+            CanFlasher(bus, 1).flash(_image(bytes(bad)))
+        with pytest.raises(CanFlashRefused, match="no acceldrive image header"):
+            CanFlasher(bus, 1).flash(_image(bytes(8000)))
+    assert not [e for e in drive.log if e[0] == "Erase"] and drive.flash == b"\xff" * (8 * 1024)
+
+
+def test_bad_image_never_boots(channel):
+    """A drive whose image fails the drive's own check stays in the bootloader (valid SP is the drive's rule)."""
+    drive = CanBootDrive(BootDriveConfig(node=4))
+    blob = app_image(sp=0x30000000)  # header and CRC fine, stack pointer outside RAM
+    with CanBootBus([drive], channel), _host(channel) as bus:
+        with pytest.raises(Exception, match="WriteEnd: ImageInvalid"):
+            CanFlasher(bus, 4).flash(_image(blob))
+    assert drive.mode == "bootloader" and drive.boots == 0
+
+
+def test_robot_description_every_node(tmp_path, channel, capsys):
+    rig = tmp_path / "r.toml"
+    rig.write_text('[bus]\nmode = "fd"\n\n[[joint]]\nname = "hip"\nnode = 3\n\n[[joint]]\nname = "knee"\nnode = 7\n')
+    assert robot_nodes(str(rig)) == ([("hip", 3), ("knee", 7)], True)
+    img = tmp_path / "app.bin"
+    img.write_bytes(app_image(seed=5))
+    drives = [CanBootDrive(BootDriveConfig(node=3)), CanBootDrive(BootDriveConfig(node=7))]
+    with CanBootBus(drives, channel):
+        rc = cli_main(["flash", "can", str(img), "--robot", str(rig), "--interface", "virtual", "--channel", channel])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "hip (node 3)" in out and "knee (node 7)" in out and "over CAN FD" in out
+    for d in drives:
+        assert bytes(d.flash[:6000]) == app_image(seed=5) and d.boots == 1
+
+
+def test_cli_refuses_non_images(tmp_path, capsys):
+    p = tmp_path / "x.bin"
+    p.write_bytes(bytes(5000))
+    assert cli_main(["flash", "can", str(p), "--node", "1", "--interface", "virtual", "--channel", "nobody"]) == 2
+    assert "no acceldrive image header" in capsys.readouterr().err

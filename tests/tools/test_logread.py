@@ -1,0 +1,117 @@
+"""Log readers: identical to python-can on every format; damaged files give what is readable."""
+
+from __future__ import annotations
+
+import can
+import numpy as np
+import pytest
+
+from acceldrive.tools.logread import LogReadError, read_log
+
+from tools_helpers import random_messages, same_frame, write
+
+
+@pytest.mark.parametrize("suffix,fd", [("blf", True), ("log", True), ("asc", True), ("csv", False), ("trc", False),
+                                       ("db", True)])
+def test_reader_matches_python_can(tmp_path, suffix, fd):
+    path = tmp_path / f"x.{suffix}"
+    write(path, random_messages(3000, seed=3, fd=fd))
+    ref = list(can.LogReader(str(path)))
+    res = read_log(path)
+    assert res.problems == []
+    assert res.reader == ("numpy" if suffix in ("blf", "log") else "python-can")
+    # python-can's SQLite writer drops what is still queued at stop() (../shared/NOTES.md)
+    assert len(res.frames) == len(ref) > (2900 if suffix != "db" else 100)
+    mismatches = [i for i, m in enumerate(ref) if not same_frame(res.frames.message(i), m)]
+    assert mismatches == []
+
+
+def test_blf_fd_and_classic_flags(tmp_path):
+    msgs = random_messages(2000, seed=5)
+    write(tmp_path / "a.blf", msgs)
+    t = read_log(tmp_path / "a.blf").frames
+    assert np.count_nonzero(t.flags & 0x02) == sum(m.is_fd for m in msgs) > 400
+    assert np.count_nonzero(t.flags & 0x08) == sum(m.is_remote_frame for m in msgs) > 5
+    assert np.count_nonzero(t.flags & 0x01) == sum(m.is_extended_id for m in msgs) > 100
+
+
+def test_truncated_blf_keeps_frames_and_says_where(tmp_path):
+    path = tmp_path / "t.blf"
+    msgs = random_messages(20000, seed=7, fd=False)
+    write(path, msgs)
+    raw = path.read_bytes()
+    cut = len(raw) * 2 // 3
+    (tmp_path / "cut.blf").write_bytes(raw[:cut])
+    res = read_log(tmp_path / "cut.blf")
+    assert res.problems, "truncation must be reported"
+    text = " ".join(str(p) for p in res.problems)
+    assert "byte" in text and ("truncated" in text or "cut off" in text or "ends early" in text)
+    # every frame read is a true prefix of the log, and most of the readable part is there
+    n = len(res.frames)
+    assert 0.55 * len(msgs) < n < len(msgs)
+    assert all(same_frame(res.frames.message(i), msgs[i]) for i in range(0, n, 97))
+    assert same_frame(res.frames.message(n - 1), msgs[n - 1])
+
+
+def test_corrupt_blf_container_is_skipped_not_fatal(tmp_path):
+    path = tmp_path / "c.blf"
+    msgs = random_messages(20000, seed=8, fd=False)
+    write(path, msgs)
+    raw = bytearray(path.read_bytes())
+    # damage the middle of the second container's compressed data
+    first = raw.find(b"LOBJ", 144)
+    size = int.from_bytes(raw[first + 8:first + 12], "little")
+    second = raw.find(b"LOBJ", first + size)
+    raw[second + 200:second + 260] = bytes(60)
+    (tmp_path / "bad.blf").write_bytes(bytes(raw))
+    res = read_log(tmp_path / "bad.blf")
+    assert res.problems
+    assert any(f"byte {second}" in str(p) for p in res.problems), [str(p) for p in res.problems]
+    assert len(res.frames) > 0.5 * len(msgs)
+    # the frames that survived are real frames of the log (timestamps strictly from the source)
+    src_t = {m.timestamp for m in msgs}
+    assert all(float(t) in src_t for t in res.frames.t_s[::50])
+
+
+def test_candump_bad_lines_reported_with_line_numbers(tmp_path):
+    path = tmp_path / "d.log"
+    msgs = random_messages(500, seed=9)
+    write(path, msgs)
+    lines = path.read_text().splitlines(keepends=True)
+    lines[10] = "(1700000000.5) can0 12G#0011\n"  # bad hex in the id
+    lines[20] = "garbage line\n"
+    text = "".join(lines)
+    text = text[: len(text) - 7]  # cut the last line short
+    path.write_text(text)
+    res = read_log(path)
+    where = [p.where for p in res.problems]
+    assert any(w.startswith("line 11 ") for w in where)
+    assert any(w.startswith("line 21 ") for w in where)
+    assert len(res.frames) in (len(msgs) - 2, len(msgs) - 3)  # last line may still parse (shorter data)
+
+
+def test_missing_and_wrong_files(tmp_path):
+    with pytest.raises(LogReadError, match="no such file"):
+        read_log(tmp_path / "nope.blf")
+    (tmp_path / "fake.blf").write_bytes(b"hello world, not a blf" * 10)
+    with pytest.raises(LogReadError, match="not a BLF"):
+        read_log(tmp_path / "fake.blf")
+
+
+def test_damaged_object_inside_uncompressed_blf(tmp_path):
+    msgs = random_messages(5000, seed=3, fd=False)
+    w = can.BLFWriter(str(tmp_path / "u.blf"), compression_level=0)
+    for m in msgs:
+        w.on_message_received(m)
+    w.stop()
+    raw = bytearray((tmp_path / "u.blf").read_bytes())
+    # the container's own header is the first signature after the 144-byte file header
+    sigs = [i for i in range(144, len(raw) - 4) if raw[i:i + 4] == b"LOBJ"]
+    raw[sigs[1001]:sigs[1001] + 4] = b"XXXX"  # inner object 1000
+    (tmp_path / "bad.blf").write_bytes(bytes(raw))
+    res = read_log(tmp_path / "bad.blf")
+    assert len(res.frames) == len(msgs) - 1
+    assert [str(p) for p in res.problems] == [
+        "byte 48000 of the object stream (container at file byte 144): "
+        "damaged object data: 48 bytes skipped to the next object header"]
+    assert same_frame(res.frames.message(999), msgs[999]) and same_frame(res.frames.message(1000), msgs[1001])
