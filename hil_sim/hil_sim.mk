@@ -2,6 +2,7 @@
 # rigs as URDF + TOML in hil_sim/rigs). The URDFs are generated from the seed's tables by
 # hil_sim/py/rigs_gen.py: `make sim-rigs` rewrites them, `sim-rigs-check` fails when stale.
 SIM_RIGS_GEN := $(PY) -m acceldrive.sim.rigs_gen
+SIM_PLANT_LIB := $(BUILD)/libacceldrive_sim.so
 
 .PHONY: sim-rigs sim-rigs-check bench-sim
 sim-rigs: setup
@@ -16,6 +17,13 @@ CHECK_TARGETS += sim-rigs-check
 
 # Real-time factor of the 10-DOF biped standing (lockstep, 10 kHz drives, 1 kHz host) against bare
 # pybullet stepping of the same model, and host-to-drive latency on the emulated bus, classic and FD.
-bench-sim: setup $(BUILD)/libacceldrive_host.so
+bench-sim: setup $(BUILD)/libacceldrive_host.so $(SIM_PLANT_LIB)
 	@$(PY) tests/bench/bench_sim.py
 BENCH_TARGETS += bench-sim
+
+# The plant's per-step work (encoder + firmware core call + amplifier/motor for all joints, one C call):
+# hil_sim/csrc/sim_plant.c -> build/libacceldrive_sim.so, loaded by hil_sim/py/plant.py (cffi ABI mode).
+$(SIM_PLANT_LIB): hil_sim/csrc/sim_plant.c
+	@mkdir -p $(BUILD)
+	$(CC) $(CSTD) $(CWARN) -O2 -ffp-contract=off -fPIC -shared -o $@ $< -lm
+BUILD_ALL += $(SIM_PLANT_LIB)

@@ -67,6 +67,11 @@ def main() -> int:
                          "IdentUptime": 65535}),
         ("ParamReq", 2, {"PrOp": 1, "PrType": 2, "PrId": 34, "PrValue": 0x43FA0000}),
         ("ParamResp", 2, {"PsOp": 1, "PsType": 2, "PsId": 34, "PsResult": 2, "PsValue": 0x43FA0000}),
+        ("BlCmd", 5, {"BlOp": 2, "BlKey": 0xB007, "BlArg": 32768}),
+        ("BlResp", 5, {"BlRespOp": 4, "BlResult": 7, "BlState": 0, "BlImageValid": 0, "BlRefusedCnt": 255,
+                       "BlValue": 0xCBF43926}),
+        ("BlData", 5, {"BlSeq": 255, "BlPayload": 0x06050403020100}),
+        ("BlDataFd", 5, {"BlSeqFd": 17}),
     ]
     for name, node, vals in rt:
         data, clipped = P.encode(name, vals, node)

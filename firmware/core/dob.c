@@ -22,6 +22,7 @@ int dob_configure(dob_config_t *cfg)
     float dg = cfg->g_dis_rad_s - cfg->g_v_rad_s;
     cfg->equal_cutoffs = dg < 0.01f * cfg->g_dis_rad_s && -dg < 0.01f * cfg->g_dis_rad_s;
     cfg->cross_coef = cfg->equal_cutoffs ? 0.0f : cfg->g_dis_rad_s / dg;
+    cfg->g_dis_half_dt = cfg->g_dis_rad_s * half;
     return 0;
 }
 
@@ -93,7 +94,7 @@ void dob_update(const dob_config_t *cfg, dob_state_t *st, float vel_rad_s, uint3
     float dz = st->z_Nm - u_raw;
     float cross; /* G_d/(G_d - G_v) (e_v - e_d), or its limit G t e^{-G t} */
     if (cfg->equal_cutoffs) {
-        cross = cfg->g_dis_rad_s * (float)m * (0.5f * cfg->dt_s) * e_d;
+        cross = cfg->g_dis_half_dt * (float)m * e_d;
     } else {
         cross = cfg->cross_coef * (e_v - e_d);
     }

@@ -86,6 +86,7 @@ typedef struct {
     float inv_gv;               /* 1 / G_v */
     bool equal_cutoffs;         /* |G_dis - G_v| < 1 % of G_dis: the double-pole limit */
     float cross_coef;           /* G_dis / (G_dis - G_v) */
+    float g_dis_half_dt;        /* G_dis T_y / 2 */
 } dob_config_t;
 
 #ifndef DOB_HIST_LEN

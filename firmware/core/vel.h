@@ -16,7 +16,11 @@
  *   sample with a count once at least n samples have passed; w = w_u * sum / m.
  *   Without a sub-sample timer the sample clock is its time base.
  * S method, eq. 5.36-5.39: w(i) = w_u * sum_{j=0}^{m_s-1} m_e(i-j) / m_s, computed
- *   only at a pulse alteration, m_s = samples since the previous alteration.
+ *   only at a pulse alteration, m_s = samples since the previous alteration
+ *   (s_min_window = 1); in general m_s = samples since the newest earlier
+ *   alteration at least s_min_window samples back (a whole number L of
+ *   alteration intervals, Q_V = w_u L / (m_s (m_s - 1)), 5.37 for L = 1).
+ *   Eq. 5.36 sums j = 0..m_s (m_s + 1 terms over m_s), read as 5.28 is.
  *
  * Reading of the S method's ambiguities (aim: T-method accuracy in all ranges):
  *  - What is an alteration. Between k and k+1 unit velocities m_e takes the two

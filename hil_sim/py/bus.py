@@ -19,6 +19,11 @@ Model (one bus segment, all nodes see every frame):
 * Time is integer nanoseconds; the model advances in windows
   (``advance(t_end_ns)``), a frame may start in one window and end in a later
   one.
+* Event-driven: ``wake_ns`` is the earliest window end at which ``advance``
+  can do anything (a frame start strictly before it, or a frame end or delayed
+  hand-over at or before it). A caller may skip ``advance(t_end_ns)`` for every
+  ``t_end_ns < wake_ns``: the skipped calls would change nothing, so skipping
+  gives the same frames at the same times.
 
 Fault hooks (``FrameFaults``) act on delivery: a lost frame is sent on the wire
 (its bus time is spent) and received by nobody; a delayed frame is handed over
@@ -35,6 +40,9 @@ from typing import Callable
 import can
 
 from acceldrive.sim.canbits import Stuffing, bit_time_ns, frame_bits
+
+
+_NEVER = 1 << 62
 
 
 class BusMode(enum.Enum):
@@ -106,6 +114,7 @@ class CanBusModel:
         self.stats = BusStats()
         self.frame_filter: FrameFilter | None = None
         self._fd = config.mode is BusMode.FD
+        self.wake_ns = _NEVER  # see the module doc: advance() before this is a no-op
 
     @property
     def n_nodes(self) -> int:
@@ -134,6 +143,9 @@ class CanBusModel:
             self.stats.dropped_tx_full += 1
             return False
         q.append((t_ns, msg))
+        start = self._busy_until_ns if self._busy_until_ns > t_ns else t_ns
+        if start + 1 < self.wake_ns:  # it may start at `start`: a window ending after it must run
+            self.wake_ns = start + 1
         self._queued += 1
         self._busy_nodes.add(node)
         if len(q) > self.stats.max_queue_frames:
@@ -146,6 +158,7 @@ class CanBusModel:
     def advance(self, t_end_ns: int) -> list[Delivery]:
         """Run the bus up to ``t_end_ns``; return the frames delivered by then, in time order."""
         if self._queued == 0 and not self._delayed and (not self._in_flight or self._in_flight[0].t_ns > t_end_ns):
+            self._set_wake()
             return []  # nothing can start or end in this window (the common case between bursts)
         queues = self._queues
         while True:
@@ -203,7 +216,24 @@ class CanBusModel:
                 self._delayed = [d for d in self._delayed if d.t_ns > t_end_ns]
                 out.extend(due)
                 out.sort(key=lambda d: d.t_ns)
+        self._set_wake()
         return out
+
+    def _set_wake(self) -> None:
+        wake = _NEVER
+        if self._in_flight:
+            wake = self._in_flight[0].t_ns
+        for d in self._delayed:
+            if d.t_ns < wake:
+                wake = d.t_ns
+        if self._busy_nodes:
+            queues = self._queues
+            start = min(queues[i][0][0] for i in self._busy_nodes)
+            if start < self._busy_until_ns:
+                start = self._busy_until_ns
+            if start + 1 < wake:
+                wake = start + 1
+        self.wake_ns = wake
 
     def load(self, elapsed_ns: int) -> float:
         """Fraction of ``elapsed_ns`` the bus was busy."""

@@ -87,8 +87,7 @@ class EncoderBank:
             theta = theta + self.scale_err * np.sin(self.scale_harm * theta + self.scale_phase)
         if self._any_micro:
             theta = theta + self.micro_amp * np.sin(self.micro_w * t_s + self.micro_phase)
-        raw = np.floor(theta * self.counts_per_rad_gear if not (self._any_scale or self._any_micro)
-                       else theta * self.counts_per_rad).astype(np.int64)
+        raw = np.floor(theta * self.counts_per_rad).astype(np.int64)  # theta is motor side already
         if self._any_miss and self._last_raw is not None:
             change = raw - self._last_raw
             moved = change != 0

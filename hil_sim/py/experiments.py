@@ -183,25 +183,29 @@ def run_bilateral(duration_s: float = 2.0, record_path: Path | None = None) -> t
 
 
 # ---- force sensing (thesis 5.9.2) ----------------------------------------------------------------------------
-def run_force_sensing(method: str, pulses_per_rev: int, duration_s: float = 1.2) -> dict[str, Any]:
-    """The slave arm of the bilateral rig pressed against its post by compliance control (position command
-    0.5 rad, the post at about 0.3 rad: 0.00535 x 400 x 0.22 = 0.47 N m); noise (standard deviation) of the
-    reaction-torque estimate over the last 0.5 s, joint side. The seed compares an 8100 pulse/rev encoder
-    under S and M with M on 81000 pulses/rev."""
+def run_force_sensing(method: str, pulses_per_rev: int, duration_s: float = 2.0,
+                      approach_rad_s: float = 0.1) -> dict[str, Any]:
+    """Thesis 5.9.2 on the bilateral rig's slave arm: compliance control moves it slowly into its post.
+
+    The arm starts at 0.25 rad, its position command rises at ``approach_rad_s`` (a slow touching motion,
+    where encoder quantisation matters) to 0.45 rad at 2 s; the post stops it at about 0.28 rad. Impedance
+    law: J a = J (kp e - kv v) - F_reac, so at rest it presses with F = J kp e (0.00535 x 400 x 0.17 = 0.36 N m).
+    Reported, joint side: the reaction-torque estimate's noise during the slow approach [0.35, 0.55) s
+    (deviation from its 20 ms moving average) and its mean and spread while pressing (last 0.5 s).
+    The seed compares an 8100 pulse/rev encoder under S and M with M on 81000 pulses/rev."""
     rig = load_rig("bilateral")
     joints = []
     for j in rig.joints:
         enc = replace(j.encoder, pulses_per_rev=pulses_per_rev)
         drive = dict(j.drive, enc_counts_per_rev=enc.counts_per_rev, vel_method=VEL_METHODS[method],
                      dob_cutoff_rad_s=500.0, reac_cutoff_rad_s=500.0, vel_filter_cutoff_rad_s=500.0)
-        joints.append(replace(j, encoder=enc, drive=drive))
+        start = 0.25 if j.name == "slave_joint" else 0.0
+        joints.append(replace(j, encoder=enc, drive=drive, initial_pos_rad=start))
     rig = replace(rig, joints=tuple(joints), external_forces=())
 
     def press(t: float, fb: list[JointFeedback]) -> list[float]:
-        # impedance (compliance) control: J a = J (kp e - kv v) - F_reac, so the arm presses with
-        # F = J kp e at rest; F_reac from the drive's reaction-torque estimate (load positive)
         m, s = fb
-        q_ref = min(0.5, t)  # into the post at 1 rad/s, then hold the command behind it
+        q_ref = min(0.5, 0.25 + approach_rad_s * t)
         f_reac = s.tau_reac_Nm * BILAT_GEAR
         return [-400.0 * m.pos_rad - 40.0 * m.vel_rad_s,
                 400.0 * (q_ref - s.pos_rad) - 40.0 * s.vel_rad_s - f_reac / BILAT_J_KGM2]
@@ -210,13 +214,13 @@ def run_force_sensing(method: str, pulses_per_rev: int, duration_s: float = 1.2)
     tr = res.trace
     t = tr["t_s"]
     reac_all = tr["drive_tau_reac_Nm"][:, 1] * BILAT_GEAR
-    moving = (t > 0.1) & (t < 0.25)  # free motion at about 1 rad/s toward the post
-    win = t > duration_s - 0.5  # at rest against the post
-    # noise in motion: deviation from a 20 ms moving average (the estimate's slow part is friction, inertia error)
+    moving = (t >= 0.35) & (t < 0.55)
+    win = t > duration_s - 0.5
     k = 20
     smooth = np.convolve(reac_all, np.ones(k) / k, mode="same")
     return {"method": method, "pulses_per_rev": pulses_per_rev,
             "reac_noise_moving_Nm": float(np.std((reac_all - smooth)[moving])),
+            "approach_vel_rad_s": float(tr["vel_rad_s"][moving, 1].mean()),
             "reac_mean_pressing_Nm": float(reac_all[win].mean()), "reac_std_pressing_Nm": float(reac_all[win].std()),
             "applied_pressing_Nm": float(tr["tau_joint_Nm"][win, 1].mean()),
             "slave_rad": float(tr["pos_rad"][-1, 1]), "trace": tr}

@@ -31,7 +31,6 @@ Assumptions beyond the tables (the seed does not give them):
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 

@@ -47,6 +47,7 @@ from typing import Any, Callable
 
 import can
 import numpy as np
+import pybullet as _pb
 
 from acceldrive.protocol import PROTOCOL, REF_FORMS, ProtocolError
 from acceldrive.sim.bus import CanBusModel, Delivery
@@ -55,8 +56,15 @@ from acceldrive.sim.encoder import EncoderBank
 from acceldrive.sim.faults import FaultSchedule
 from acceldrive.sim.hostlink import HostLink
 from acceldrive.sim.motor import MotorBank
+from acceldrive.sim.plant import PlantC
+from acceldrive.sim.plant import available as plant_available
 from acceldrive.sim.rig import Rig
 from acceldrive.sim.world import PhysicsWorld
+
+_getJointStates = _pb.getJointStates
+_setJointMotorControlArray = _pb.setJointMotorControlArray
+_stepSimulation = _pb.stepSimulation
+_TORQUE_CONTROL = _pb.TORQUE_CONTROL
 
 REF_BASES = {PROTOCOL.frame_id(f, 0): f for f in REF_FORMS}
 NODE_MASK = 0x1F
@@ -81,6 +89,9 @@ class SimOptions:
     # identities do not all land in the same host cycle. 0 = all at once.
     power_up_stagger_ticks: int = 7
     channel_name: str = "bus0"  # channel written into the log
+    # encoder, drive tick and motor model in one C call (build/libacceldrive_sim.so, plant.py); False or a
+    # missing library: the numpy models of encoder.py and motor.py (the reference the C is tested against)
+    plant_c: bool = True
 
 
 @dataclass
@@ -123,6 +134,13 @@ class Simulator:
         self.encoders = EncoderBank([j.encoder for j in rig.joints], gear, seed=rig.seed)
         self.motors = MotorBank([j.motor for j in rig.joints])
         self.drives = DriveEmulation(rig)
+        # encoder + drive tick + motor in one C call (plant.py); the numpy models otherwise
+        self.plant: PlantC | None = None
+        if self.opt.plant_c and plant_available():
+            self.plant = PlantC(self.encoders, self.motors)
+            self.motors.i_A = self.plant.i_A  # views the C writes every step (traces read them)
+            self.motors.tau_motor_Nm = self.plant.tau_motor_Nm
+            self.motors.tau_joint_Nm = self.plant.tau_joint_Nm
         self.bus = CanBusModel(rig.bus, n + 2)
         self.host_node = n  # bus node index of the host adapter
         self.foreign_node = n + 1  # a third party on the bus (fault inject_frame)
@@ -223,6 +241,9 @@ class Simulator:
 
     # ---- one physics step = one drive tick ------------------------------------------------------
     def _step(self) -> None:
+        if self.plant is not None:
+            self._step_c()
+            return
         k = self.step_index
         t_ns = k * self.dt_ns
         t_s = t_ns * 1e-9
@@ -243,11 +264,47 @@ class Simulator:
         if self.opt.trace_fast:
             self.trace.fast_cur_A.append(self.motors.i_A.copy())
         t_next = t_ns + self.dt_ns
-        for d in self.bus.advance(t_next):
-            self._deliver(d, t_next)
+        if t_next >= self.bus.wake_ns:
+            for d in self.bus.advance(t_next):
+                self._deliver(d, t_next)
         self.step_index = k + 1
         if self.opt.trace and (k + 1) % self.steps_per_cycle == 0:
             self._record(t_next * 1e-9, cur_ref)
+
+    def _step_c(self) -> None:
+        """The same step with the plant in one C call: one pybullet read of all joints, one C call,
+        one torque write; the bus runs only on steps where a frame starts or ends (bus.wake_ns)."""
+        k = self.step_index
+        t_ns = k * self.dt_ns
+        t_s = t_ns * 1e-9
+        world = self.world
+        pl = self.plant
+        if self._fault_steps:
+            self._apply_faults(k, t_s)
+            pl.sync_faults()
+        if self._inject:
+            self._inject_frames(t_ns)
+        states = _getJointStates(world.body, world.driven, physicsClientId=world.client)
+        pl.pos_p[0:self.n] = [st[0] for st in states]
+        pl.vel_p[0:self.n] = [st[1] for st in states]
+        if pl.tick(t_s):
+            bus = self.bus
+            for drive, msg in self.drives.pop_tx():
+                bus.submit(drive, msg, t_ns)
+        _setJointMotorControlArray(world.body, world.driven, _TORQUE_CONTROL, forces=pl.unpack(pl.tau_p, self.n),
+                                   physicsClientId=world.client)
+        if self._ext:
+            world.apply_external(t_s)
+        _stepSimulation(physicsClientId=world.client)
+        if self.opt.trace_fast:
+            self.trace.fast_cur_A.append(pl.i_A.copy())
+        t_next = t_ns + self.dt_ns
+        if t_next >= self.bus.wake_ns:
+            for d in self.bus.advance(t_next):
+                self._deliver(d, t_next)
+        self.step_index = k + 1
+        if self.opt.trace and (k + 1) % self.steps_per_cycle == 0:
+            self._record(t_next * 1e-9, pl.cur_ref_A)
 
     def _deliver(self, d: Delivery, t_next_ns: int) -> None:
         msg = d.msg

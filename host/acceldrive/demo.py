@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
                                      duration_s=1.6)
     cases = [("M", 20.0), ("S", 20.0), ("M", 50.0), ("S", 50.0)]
     results: dict[str, dict] = {}
+    written_logs: list[Path] = []
     runs_for_plot: dict[str, dict] = {}
     t_start = time.perf_counter()
     print(f"acceldrive demo: flywheel of thesis Table 5.1, experiment 5.9.1 ({spec.duration_s:g} s per run), "
@@ -64,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
     def one(method: str, g: float) -> dict:
         label = f"{method} method, G_v = G_dis = {g:g} rad/s"
         log = logs / f"flywheel_{method}_G{g:g}.{args.log_format}"
+        written_logs.append(log)
         t0 = time.perf_counter()
         metrics, res = run_flywheel(method, g, spec, rig=rig, record_path=log, progress=not args.no_progress)
         metrics.update({"method": method, "G_rad_s": g, "log": str(log.relative_to(out)),
@@ -92,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
     from acceldrive.sim.experiments import run_bilateral, run_force_sensing
     from acceldrive.sim.plots import time_series
 
-    bil_m, bil = run_bilateral(2.0, record_path=logs / f"bilateral.{args.log_format}")
+    written_logs.append(logs / f"bilateral.{args.log_format}")
+    bil_m, bil = run_bilateral(2.0, record_path=written_logs[-1])
     t = bil.trace["t_s"]
     figures.append(time_series(out / "bilateral_position.png", t,
                                {"master": bil.trace["pos_rad"][:, 0], "slave": bil.trace["pos_rad"][:, 1]},
@@ -148,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
                      f"{r['reac_mean_pressing_Nm']:.3f} | {r['applied_pressing_Nm']:.3f} |")
     lines += ["", "Figures: " + ", ".join(f.name for f in figures), "Bus logs: logs/ (python-can reads them)", ""]
     (out / "report.md").write_text("\n".join(lines))
-    n_logs = len(list(logs.glob(f"*.{args.log_format}")))
+    n_logs = len(written_logs)
     print(f"acceldrive demo: wrote {out / 'report.md'}, summary.json, {len(figures)} figures, "
           f"{n_logs} bus logs in {summary['wall_s']} s")
     return 0

@@ -17,7 +17,7 @@ const ad_param_desc_t ad_param_table[AD_PARAM_COUNT] = {
     {16u, AD_PTYPE_U32, 0u, {.u32 = 4u}, {.u32 = 16777216u}, {.u32 = 2000u}, "enc_counts_per_rev"},
     {17u, AD_PTYPE_F32, 0u, {.f32 = 0.001f}, {.f32 = 10000.0f}, {.f32 = 1.0f}, "gear_ratio"},
     {18u, AD_PTYPE_U32, 0u, {.u32 = 0u}, {.u32 = 3u}, {.u32 = 3u}, "vel_method"},
-    {19u, AD_PTYPE_U32, 0u, {.u32 = 1u}, {.u32 = 4096u}, {.u32 = 10u}, "vel_window_samples"},
+    {19u, AD_PTYPE_U32, 0u, {.u32 = 1u}, {.u32 = 1024u}, {.u32 = 10u}, "vel_window_samples"},
     {20u, AD_PTYPE_F32, 0u, {.f32 = 0.001f}, {.f32 = 1000000.0f}, {.f32 = 100.0f}, "max_acc_rad_s2"},
     {21u, AD_PTYPE_U32, 0u, {.u32 = 25u}, {.u32 = 1000u}, {.u32 = 100u}, "fast_period_us"},
     {22u, AD_PTYPE_U32, 0u, {.u32 = 1u}, {.u32 = 64u}, {.u32 = 1u}, "cur_update_divider"},

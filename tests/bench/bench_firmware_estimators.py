@@ -5,19 +5,24 @@ w_u = 2 pi / (P T_s) = 31.4 rad/s (one count per sample); A_max = 100 rad/s^2
 gives n_opt = 57 (eq. 5.49) for the compulsory measurement of S, T and M/T.
 The encoder is ideal (counts = floor(position)) except where a scenario says.
 
-Per scenario and method: maximum and RMS error against the true velocity at
-each sample (after 0.2 s), and the effective delay: the mean information age of
-the estimate, half its averaging window plus the time it has been held (the
-firmware reports it with every estimate). "M @S delay" is the M method with
-the window whose delay (n/2 samples) equals the S-method's mean delay in that
-scenario: the comparison at equal delay the issue asks for. Targets:
+Per scenario and method: maximum, RMS and mean error against the true velocity
+at each sample (after 0.2 s), and the effective delay: the mean information age
+of the estimate, half its averaging window plus the time it has been held (the
+firmware reports it with every estimate). "S" is the drive's default S-method
+(vel_s_min_window_samples = 32: windows of whole alteration intervals, at least
+32 samples, closed at every alteration), "S pure" eq. 5.36 alone (windows of one
+alteration interval). "M @S n" is the M method with the window whose delay
+(n/2 samples) equals that S-method's mean delay in the scenario: the comparison
+at equal delay the issue asks for. Targets:
   - RMS(M @S delay) / RMS(S) >= 2 averaged over the constant and slowly
     accelerating speeds (0.05 .. 5 w_u);
   - at standstill under micro-oscillation, RMS(M @n_opt) / RMS(S) >= 10,
-    printed against the true velocity (which includes the oscillation's own
-    sub-count motion that no count-based estimator can see) and against the
-    mean motion (the oscillation taken as a disturbance, the thesis's view in
-    5.7.1).
+    printed against the true velocity, with the upper limit any estimator that
+    reads the mean motion exactly can reach there (the oscillation's own
+    sub-count velocity is then its whole error), and against the mean motion
+    (the oscillation taken as motion to be ignored, the thesis's view in 5.7.1:
+    a non-uniform scale gives the same counts, and "average velocity between
+    alternate pulses is 0").
 The seed's sinusoid (Table 5.4 case) is reported without a target.
 """
 

@@ -164,3 +164,34 @@ def test_toml_errors_say_where(tmp_path):
         load_function_set(tmp_path / "missing.toml")
     with pytest.raises(FunctionSetError, match=r"rank 1 < 2"):
         load_function_set("[set]\njoints = 2\n[[function]]\nname='a'\ntype='velocity_control'\npriority=1\nrow=[1,1]\ngain_1_s=3\n")
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 5).flatmap(lambda m: st.tuples(
+    st.just(m),
+    st.lists(st.lists(st.sampled_from([-1.0, 0.0, 1.0]), min_size=m, max_size=m), min_size=1, max_size=2 * m),
+    st.lists(st.integers(0, m - 1), max_size=3),
+)))
+def test_any_set_gives_rank_M_or_a_clear_error(case):
+    """Random sets of sum/difference rows and limit activations: never a singular inverse (4.16, 4.17, 4.32)."""
+    m, rows, limited = case
+    funcs = [VelocityControl(f"f{k}", r, priority=10 + k, gain_1_s=2.0) for k, r in enumerate(rows) if any(r)]
+    e = np.eye(m)
+    funcs += [TorqueLimit(f"TL{j}", e[j], priority=1 + j, tau_max_Nm=0.0 if j in limited else 1e9) for j in range(m)]
+    try:
+        fs = FunctionSet(funcs, m)
+    except FunctionSetError as err:
+        assert "rank" in str(err) and f"< {m} DOF" in str(err)
+        return
+    rng = np.random.default_rng(len(rows))
+    for k in range(3):
+        a = fs.step(rng.normal(size=m), rng.normal(size=m), rng.normal(size=m), k * DT, DT)
+        assert np.all(np.isfinite(a))
+        assert np.linalg.matrix_rank(fs.T) == m  # the selection always has rank M
+        assert len(fs.selected) == m
+        for j in limited:  # a broken-down joint is never asked to accelerate
+            if fs.activity()[f"TL{j}"] == "active":
+                assert a[j] == pytest.approx(0.0, abs=1e-9)

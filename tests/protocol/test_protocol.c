@@ -2,6 +2,7 @@
  * CRC, sequence and id checks. Runs on the host and on the Cortex-M4F. */
 #include <string.h>
 
+#include "acceldrive_v1.h"
 #include "ad_protocol.h"
 #include "ad_test.h"
 #include "v1_vectors.h"
@@ -235,6 +236,36 @@ static void check_vector(const vec_t *v)
         AD_CHECK_EQ_INT(req ? ad_param_req_decode(v->data, v->len, &got) : ad_param_resp_decode(v->data, v->len, &got),
                         AD_OK);
         AD_CHECK(got.value_raw == m.value_raw && got.id == m.id && got.result == m.result);
+    } else if (strcmp(v->msg, "BlCmd") == 0) {
+        /* the bootloader uses the generated pack/unpack directly */
+        struct acceldrive_v1_bl_cmd_t m = {.bl_op = (uint8_t)ival(v, "BlOp"), .bl_key = (uint16_t)ival(v, "BlKey"),
+                                           .bl_arg = (uint32_t)ival(v, "BlArg")}, got;
+        AD_CHECK_EQ_INT(acceldrive_v1_bl_cmd_pack(out, &m, 8u), 8);
+        AD_CHECK(same(out, v->data, v->len, v->line));
+        AD_CHECK_EQ_INT(acceldrive_v1_bl_cmd_unpack(&got, v->data, v->len), 0);
+        AD_CHECK(got.bl_op == m.bl_op && got.bl_key == m.bl_key && got.bl_arg == m.bl_arg);
+    } else if (strcmp(v->msg, "BlResp") == 0) {
+        struct acceldrive_v1_bl_resp_t m = {.bl_resp_op = (uint8_t)ival(v, "BlRespOp"),
+                                            .bl_result = (uint8_t)ival(v, "BlResult"),
+                                            .bl_state = (uint8_t)ival(v, "BlState"),
+                                            .bl_image_valid = (uint8_t)ival(v, "BlImageValid"),
+                                            .bl_refused_cnt = (uint8_t)ival(v, "BlRefusedCnt"),
+                                            .bl_value = (uint32_t)ival(v, "BlValue")}, got;
+        AD_CHECK_EQ_INT(acceldrive_v1_bl_resp_pack(out, &m, 8u), 8);
+        AD_CHECK(same(out, v->data, v->len, v->line));
+        AD_CHECK_EQ_INT(acceldrive_v1_bl_resp_unpack(&got, v->data, v->len), 0);
+        AD_CHECK(got.bl_value == m.bl_value && got.bl_refused_cnt == m.bl_refused_cnt);
+    } else if (strcmp(v->msg, "BlData") == 0) {
+        struct acceldrive_v1_bl_data_t m = {.bl_seq = (uint8_t)ival(v, "BlSeq"),
+                                            .bl_payload = (uint64_t)ival(v, "BlPayload")}, got;
+        AD_CHECK_EQ_INT(acceldrive_v1_bl_data_pack(out, &m, 8u), 8);
+        AD_CHECK(same(out, v->data, v->len, v->line));
+        AD_CHECK_EQ_INT(acceldrive_v1_bl_data_unpack(&got, v->data, v->len), 0);
+        AD_CHECK(got.bl_payload == m.bl_payload);
+    } else if (strcmp(v->msg, "BlDataFd") == 0) {
+        struct acceldrive_v1_bl_data_fd_t m = {.bl_seq_fd = (uint8_t)ival(v, "BlSeqFd")};
+        AD_CHECK_EQ_INT(acceldrive_v1_bl_data_fd_pack(out, &m, 64u), 64);
+        AD_CHECK(same(out, v->data, v->len, v->line));
     } else {
         printf("  vector line %d: no C check for %s\n", v->line, v->msg);
         AD_CHECK(0);

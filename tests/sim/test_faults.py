@@ -114,6 +114,14 @@ def test_encoder_faults_move_the_drive_count():
     assert st["pos_counts"] - true_counts == pytest.approx(500, abs=2)
 
 
+def test_stuck_encoder_reads_as_standstill_to_the_drive():
+    res = _run([Fault("encoder_stuck", 0.3, 0.05, joint=0)], duration_s=0.4)
+    t, vel, est = res.trace["t_s"], res.trace["vel_rad_s"][:, 0], res.trace["drive_vel_rad_s"][:, 0]
+    stuck = (t > 0.32) & (t < 0.35)
+    assert np.all(np.abs(est[stuck]) < 0.5)  # rad/s: the frozen counter says the motor stands still
+    assert np.all(vel[stuck] > 9.0)  # while the wheel keeps turning (the law sees 0 and pushes harder)
+
+
 def test_fault_file_errors_name_the_field(tmp_path):
     f = tmp_path / "faults.toml"
     f.write_text('[[fault]]\nkind = "frame_loss"\nstart_s = 1.0\nwhen = 2\n')

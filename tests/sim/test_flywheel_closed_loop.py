@@ -8,7 +8,6 @@ import pytest
 
 from acceldrive.protocol import PROTOCOL
 from acceldrive.sim.experiments import FlywheelSpec, run_flywheel
-from acceldrive.sim.rig import load_rig
 
 # A shortened 5.9.1: ramp 0 -> 40 rad/s in 1 s, hold, 0.2 N m for 0.3 s at 1.5 s, end at 2.5 s.
 SPEC = FlywheelSpec(ramp_s=1.0, disturbance_start_s=1.5, disturbance_duration_s=0.3, duration_s=2.5)

@@ -10,7 +10,6 @@ import pytest
 
 from acceldrive.sim.harness import run_rig
 from acceldrive.sim.rig import ImpulseConfig, load_rig
-from acceldrive.sim.sim import SimOptions
 
 G = 9.81
 

@@ -135,3 +135,22 @@ def test_cli_refuses_non_images(tmp_path, capsys):
     p.write_bytes(bytes(5000))
     assert cli_main(["flash", "can", str(p), "--node", "1", "--interface", "virtual", "--channel", "nobody"]) == 2
     assert "no acceldrive image header" in capsys.readouterr().err
+
+
+def test_drive_reset_before_boot_starts_the_new_image(channel):
+    """Power lost just as Boot is sent: the drive restarts, finds its valid image, starts it by
+    itself (bl_main's listen window passes), and the tool says so."""
+    class ResetOnBoot(CanBootDrive):
+        def handle(self, msg):
+            if (msg.arbitration_id & 0x7E0) == 0x380 and len(msg.data) == 8 and msg.data[0] == 5 and self.mode != "app":
+                self.power_cycle()  # the Boot frame is lost with the power
+                return []
+            return super().handle(msg)
+
+    blob = app_image(seed=8)
+    drive = ResetOnBoot(BootDriveConfig(node=9, listen_s=0.05))
+    events = []
+    with CanBootBus([drive], channel), _host(channel) as bus:
+        rep = CanFlasher(bus, 9, log=events.append).flash(_image(blob))
+    assert rep.booted and drive.mode == "app" and drive.boots == 1 and bytes(drive.flash[:len(blob)]) == blob
+    assert "no answer to Boot, but the drive started the new application by itself" in "\n".join(events)

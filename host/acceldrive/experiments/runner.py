@@ -70,7 +70,7 @@ class FunctionSetController:
             "max_changeover_step": self.fs.stats.max_changeover_step,
             "blocked_limits": self.fs.stats.blocked_limits,
             "events": [vars(e) for e in self.fs.stats.events],
-            "broken_joints": sorted(self.broken),
+            "broken_joints": sorted(set(self.broken) | set(self.fs.broken_joints)),
         }
         if di is not None:
             rep["loop"] = di.stats.report()

@@ -279,12 +279,47 @@ class CanFlasher:
             self._event(f"written and verified by the drive (CRC-32 0x{rep.crc:08X})")
             break
         if boot:
-            v = self.cmd(OP_BOOT, key=CMD_KEY)
-            if v is None or v["BlResult"] != OK:
-                raise CanFlashError(f"node {self.node}: " + (self._fail("Boot", v) if v else "no answer to Boot"))
             ident_id = PROTOCOL.frame_id("Identity", self.node)
-            ident = self._wait(lambda m: PROTOCOL.decode_frame(m).values if m.arbitration_id == ident_id else None,
-                               self.enter_timeout_s)
+
+            def identity(m):
+                if m.arbitration_id != ident_id:
+                    return None
+                try:
+                    return PROTOCOL.decode_frame(m).values
+                except ProtocolError:
+                    return None
+
+            boot_resp = self._bl_resp((OP_BOOT,))
+
+            def boot_or_identity(m):
+                v = boot_resp(m)
+                if v is not None:
+                    return ("resp", v)
+                i = identity(m)
+                return ("identity", i) if i is not None else None
+
+            msg = PROTOCOL.to_message("BlCmd", {"BlOp": OP_BOOT, "BlKey": CMD_KEY, "BlArg": 0}, node=self.node)
+            got = None
+            for k in range(self.retries):
+                if k:
+                    rep.resent += 1
+                self._send(msg)
+                got = self._wait(boot_or_identity, self.timeout_s)
+                if got is not None:
+                    break
+            if got is None:
+                # a drive that reset after WriteEnd finds its valid image and starts it on its own
+                got = ("identity", self._wait(identity, self.enter_timeout_s))
+                if got[1] is None:
+                    raise CanFlashError(f"node {self.node}: no answer to Boot and no Identity frame; the image is "
+                                        f"written and verified: power-cycle the drive to start it")
+            if got[0] == "identity":
+                ident = got[1]
+                self._event("no answer to Boot, but the drive started the new application by itself")
+            elif got[1]["BlResult"] != OK:
+                raise CanFlashError(f"node {self.node}: " + self._fail("Boot", got[1]))
+            else:
+                ident = self._wait(identity, self.enter_timeout_s)
             rep.booted = True
             rep.identity = ident
             want = (hdr["fw_version"] >> 16 & 0xFF, hdr["fw_version"] >> 8 & 0xFF, hdr["fw_version"] & 0xFF)

@@ -1,0 +1,150 @@
+/* sim_plant.c: the simulator's per-step plant work for all joints in one call
+ * (build/libacceldrive_sim.so, loaded by hil_sim/py/plant.py through cffi ABI mode).
+ *
+ * One simp_tick() = one physics step (one fast tick of every drive):
+ *   1. encoder model (hil_sim/py/encoder.py, same equations):
+ *        theta_m   = gear * q
+ *        theta_s   = theta_m + scale_err sin(scale_harm theta_m + scale_phase)
+ *                            + micro_amp sin(micro_w t + micro_phase)
+ *        counts    = floor(theta_s * counts_per_rad) + offset     (ideal: floor(q * counts_per_rad * gear))
+ *        stuck joints keep their last output
+ *      (skipped when the caller filled counts itself: the missing-count model's
+ *      random draws stay in numpy, encoder.py);
+ *   2. the firmware core: adh_step(counts, cur_ref) through the function pointer
+ *      given at bind time (the very symbol of build/libacceldrive_host.so);
+ *   3. amplifier/motor/gear model (hil_sim/py/motor.py, same equations):
+ *        cmd = cur_ref + i_dist, held for update_steps steps (multirate)
+ *        i   = clip(cmd, -i_max, i_max)
+ *        kt  = kt0 (1 + ripple sin(ripple_periods gear q))
+ *        tau_m = kt i + tau_dist; 0 when broken
+ *        tau_j = gear (tau_m - coulomb tanh(gear qd / omega_stick) - viscous gear qd)
+ * Double precision (this is the plant, not the firmware); no state outside the
+ * bound buffers, no allocation: repeated runs give the same bits.
+ * Returns the number of frames waiting in the drives' tx queue (adh_tx_pending),
+ * so the caller pops frames only on steps that have some; negative = adh_step error.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+
+typedef int (*simp_step_fn)(const int32_t *enc_counts, float *cur_ref_A_out, uint32_t n);
+typedef uint32_t (*simp_pending_fn)(void);
+
+typedef struct {
+    uint32_t n;
+    uint32_t enc_mode; /* 0 ideal, 1 full model (scale, micro, offset, stuck), 2 counts given by caller */
+    simp_step_fn adh_step;
+    simp_pending_fn adh_tx_pending;
+    /* inputs, per joint */
+    const double *pos_rad;
+    const double *vel_rad_s;
+    /* encoder */
+    const double *enc_gear;
+    const double *enc_counts_per_rad;
+    const double *enc_counts_per_rad_gear;
+    const double *enc_scale_err;
+    const double *enc_scale_harm;
+    const double *enc_scale_phase;
+    const double *enc_micro_amp;
+    const double *enc_micro_w;
+    const double *enc_micro_phase;
+    const int64_t *enc_offset;
+    const uint8_t *enc_stuck;
+    int64_t *enc_last_out;
+    int32_t *counts; /* to the drives */
+    float *cur_ref_A;
+    /* motor */
+    const double *kt;
+    const double *ripple;
+    const double *ripple_periods;
+    const double *i_max;
+    const double *gear;
+    const double *coulomb;
+    const double *viscous;
+    const double *inv_stick;
+    const int64_t *update_steps;
+    const double *i_dist_A;
+    const double *tau_dist_Nm;
+    const uint8_t *broken;
+    double *held_A;
+    double *i_A;
+    double *tau_motor_Nm;
+    double *tau_joint_Nm;
+    uint64_t motor_step;
+    uint32_t any_ripple;
+    uint32_t multirate;
+} simp_plant_t;
+
+int simp_tick(simp_plant_t *pl, double t_s);
+void simp_motor(simp_plant_t *pl);
+void simp_encoder(simp_plant_t *pl, double t_s);
+
+void simp_encoder(simp_plant_t *pl, double t_s)
+{
+    const uint32_t n = pl->n;
+    if (pl->enc_mode == 0u) {
+        for (uint32_t k = 0; k < n; ++k) {
+            const int64_t out = (int64_t)floor(pl->pos_rad[k] * pl->enc_counts_per_rad_gear[k]);
+            pl->enc_last_out[k] = out; /* a stuck fault freezes this value */
+            pl->counts[k] = (int32_t)(uint32_t)(uint64_t)out;
+        }
+        return;
+    }
+    for (uint32_t k = 0; k < n; ++k) {
+        double theta = pl->enc_gear[k] * pl->pos_rad[k];
+        double raw_f;
+        theta = theta + pl->enc_scale_err[k] * sin(pl->enc_scale_harm[k] * theta + pl->enc_scale_phase[k]);
+        theta = theta + pl->enc_micro_amp[k] * sin(pl->enc_micro_w[k] * t_s + pl->enc_micro_phase[k]);
+        raw_f = floor(theta * pl->enc_counts_per_rad[k]);
+        int64_t out = (int64_t)raw_f + pl->enc_offset[k];
+        if (pl->enc_stuck[k]) {
+            out = pl->enc_last_out[k];
+        }
+        pl->enc_last_out[k] = out;
+        pl->counts[k] = (int32_t)(uint32_t)(uint64_t)out; /* wraps like a hardware counter */
+    }
+}
+
+void simp_motor(simp_plant_t *pl)
+{
+    const uint32_t n = pl->n;
+    const uint64_t step = pl->motor_step++;
+    for (uint32_t k = 0; k < n; ++k) {
+        double cmd = (double)pl->cur_ref_A[k] + pl->i_dist_A[k];
+        if (pl->multirate) {
+            if (step % (uint64_t)pl->update_steps[k] == 0u) {
+                pl->held_A[k] = cmd;
+            }
+            cmd = pl->held_A[k];
+        }
+        double i = fmin(fmax(cmd, -pl->i_max[k]), pl->i_max[k]);
+        double tau_m;
+        if (pl->any_ripple) {
+            tau_m = pl->kt[k] * (1.0 + pl->ripple[k] * sin(pl->ripple_periods[k] * pl->gear[k] * pl->pos_rad[k])) * i;
+        } else {
+            tau_m = pl->kt[k] * i;
+        }
+        tau_m += pl->tau_dist_Nm[k];
+        if (pl->broken[k]) {
+            tau_m = 0.0;
+        }
+        const double omega_m = pl->gear[k] * pl->vel_rad_s[k];
+        pl->i_A[k] = i;
+        pl->tau_motor_Nm[k] = tau_m;
+        pl->tau_joint_Nm[k] = pl->gear[k] * (tau_m - pl->coulomb[k] * tanh(omega_m * pl->inv_stick[k])
+                                             - pl->viscous[k] * omega_m);
+    }
+}
+
+int simp_tick(simp_plant_t *pl, double t_s)
+{
+    if (pl->enc_mode != 2u) {
+        simp_encoder(pl, t_s);
+    }
+    int r = pl->adh_step(pl->counts, pl->cur_ref_A, pl->n);
+    if (r != 0) {
+        return r < 0 ? r : -r;
+    }
+    simp_motor(pl);
+    return (int)pl->adh_tx_pending();
+}
