@@ -21,9 +21,10 @@ bench-sim: setup $(BUILD)/libacceldrive_host.so $(SIM_PLANT_LIB)
 	@$(PY) tests/bench/bench_sim.py
 BENCH_TARGETS += bench-sim
 
-# The plant's per-step work (encoder + firmware core call + amplifier/motor for all joints, one C call):
-# hil_sim/csrc/sim_plant.c -> build/libacceldrive_sim.so, loaded by hil_sim/py/plant.py (cffi ABI mode).
-$(SIM_PLANT_LIB): hil_sim/csrc/sim_plant.c
+# The plant's per-step work (encoder + firmware core call + amplifier/motor for all joints, and the bus
+# model, one C call): hil_sim/csrc/sim_plant.c + sim_bus.c -> build/libacceldrive_sim.so, loaded by hil_sim/py/plant.py (cffi ABI mode).
+SIM_PLANT_SRC := hil_sim/csrc/sim_plant.c hil_sim/csrc/sim_bus.c
+$(SIM_PLANT_LIB): $(SIM_PLANT_SRC) hil_sim/csrc/sim_bus.h
 	@mkdir -p $(BUILD)
-	$(CC) $(CSTD) $(CWARN) -O2 -ffp-contract=off -fPIC -shared -o $@ $< -lm
+	$(CC) $(CSTD) $(CWARN) -O2 -ffp-contract=off -fPIC -shared -Ihil_sim/csrc -o $@ $(SIM_PLANT_SRC) -lm
 BUILD_ALL += $(SIM_PLANT_LIB)

@@ -53,3 +53,10 @@ $(BUILD)/libacceldrive_protocol.so: $(PROTO_C_SRC) protocol/c/ad_protocol.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) $(PROTO_GEN_CFLAGS) $(PROTO_C_INC) -shared $(PROTO_C_SRC) -lm -o $@
 BUILD_ALL += $(BUILD)/libacceldrive_protocol.so
+
+# Bus-load figures quoted in the README (classic and FD, 6 and 12 joints at 1 kHz).
+.PHONY: bench-protocol
+bench-protocol: setup
+	@for bus in fd classic; do for j in 6 12; do \
+	  $(VENV)/bin/acceldrive protocol busload --bus $$bus --joints $$j || true; echo; done; done
+BENCH_TARGETS += bench-protocol

@@ -1,8 +1,8 @@
 /* dob.c: disturbance / reaction torque observers; equations in dob.h. */
 #include "dob.h"
 
-_Static_assert((DOB_HIST_LEN & (DOB_HIST_LEN - 1u)) == 0u && DOB_HIST_LEN >= 4u,
-               "DOB_HIST_LEN must be a power of two");
+_Static_assert((DOB_HIST_LEN & (DOB_HIST_LEN - 1u)) == 0u && DOB_HIST_LEN >= 4u && DOB_HIST_LEN <= 2048u,
+               "DOB_HIST_LEN must be a power of two, at most 2048 (dob_update uses three hex digits of the span)");
 
 int dob_configure(dob_config_t *cfg)
 {
@@ -86,8 +86,15 @@ void dob_update(const dob_config_t *cfg, dob_state_t *st, float vel_rad_s, uint3
      * filter on both paths, see dob.h). Exact response to u held over the span:
      *   z+   = u + (z - u) e_v                        z = G_v/(s+G_v) u
      *   tau+ = u + (tau - u) e_d + (z - u) G_d/(G_d - G_v) (e_v - e_d) */
-    float e_v = 1.0f - lpf_alpha(&cfg->lpf_v, m);
-    float e_d = 1.0f - lpf_alpha(&cfg->lpf_dis, m);
+    /* exp(-G m T/2) of the three filters from one split of m into hex digits
+     * (the tables of lpf.h; m <= 2 (DOB_HIST_LEN - 2) < 4096, so the fourth
+     * digit is 0, its factor 1, and no clamp is needed) */
+    const uint32_t i0 = m & 15u, i1 = (m >> 4) & 15u, i2 = m >> 8;
+    const lpf_table_t *tv = &cfg->lpf_v, *td = &cfg->lpf_dis, *tr = &cfg->lpf_reac;
+    /* e = 1 - alpha as lpf_alpha rounds it (the results stay bit-identical) */
+    float e_v = 1.0f - (1.0f - (tv->decay[0][i0] * tv->decay[1][i1]) * tv->decay[2][i2]);
+    float e_d = 1.0f - (1.0f - (td->decay[0][i0] * td->decay[1][i1]) * td->decay[2][i2]);
+    float e_r = (tr->decay[0][i0] * tr->decay[1][i1]) * tr->decay[2][i2];
     float acc = (vel_rad_s - st->vel_prev_rad_s) * inv_span_s;
     st->vel_prev_rad_s = vel_rad_s;
     float u_raw = cfg->kt_n_Nm_A * cur_A - cfg->j_n_kgm2 * acc;
@@ -110,5 +117,5 @@ void dob_update(const dob_config_t *cfg, dob_state_t *st, float vel_rad_s, uint3
     } else if (vel_rad_s < 0.0f) {
         fric -= cfg->fric_coulomb_Nm;
     }
-    st->tau_reac_Nm += lpf_alpha(&cfg->lpf_reac, m) * (u - fric - st->tau_reac_Nm);
+    st->tau_reac_Nm += (1.0f - e_r) * (u - fric - st->tau_reac_Nm);
 }

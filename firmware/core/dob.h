@@ -46,7 +46,10 @@
  *   (a cancellation restoring a longer window) are skipped.
  *   Current history: DOB_HIST_LEN samples, 1e-4 A resolution; a centre more
  *   than DOB_HIST_LEN/2 samples back is clamped there (the previous centre to
- *   the oldest sample), which only matters for windows over ~1000 samples.
+ *   the oldest sample), which only matters for windows over DOB_HIST_LEN - 2
+ *   samples (1022 by default, 510 in the STM32G4 images, where VEL_RING_LEN = 256
+ *   bounds every M window, n_c and S minimum window the drive accepts; longer S
+ *   windows at very low speed are paired over the clamped span).
  * Multirate (5.4, eq. 5.19-5.23): the output (encoder, observer, desired current
  *   I_m) runs every fast tick T_y; the current actually applied I^real is renewed
  *   every cur_update_divider ticks (T_u = n T_y, eq. 5.7) and held (5.19). The
@@ -90,7 +93,8 @@ typedef struct {
 } dob_config_t;
 
 #ifndef DOB_HIST_LEN
-#define DOB_HIST_LEN 1024u /* current history, samples (4 B each); power of two */
+#define DOB_HIST_LEN 1024u /* current history, samples (4 B each); power of two, >= VEL_RING_LEN
+                             (a build size parameter: the STM32G4 images set 512) */
 #endif
 #define DOB_CUR_Q_PER_A 10000.0f /* history resolution 1e-4 A */
 
@@ -99,12 +103,13 @@ typedef struct {
     uint32_t n;           /* samples since reset */
     uint32_t c2_prev;     /* centre of the previous measurement, half samples (2 n - m) */
     uint32_t cur_cum;     /* running sum of the current, 1e-4 A units, wrapping */
-    uint32_t hist[DOB_HIST_LEN]; /* cur_cum after sample i at [i % DOB_HIST_LEN] */
     float vel_prev_rad_s; /* the previous measurement w_{k-1} */
     float z_Nm;           /* G_v/(s+G_v) (K_tn I - J_n s w) */
     float acc_rad_s2;     /* mean acceleration over the last span, (w_k - w_{k-1}) / span */
     float tau_dis_Nm;     /* tau_dis^ */
     float tau_reac_Nm;    /* tau_reac^ */
+    uint32_t hist[DOB_HIST_LEN]; /* cur_cum after sample i at [i % DOB_HIST_LEN]; last, so the
+                                    fields above are within one load's offset range */
 } dob_state_t;
 
 int dob_configure(dob_config_t *cfg);

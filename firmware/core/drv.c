@@ -3,6 +3,8 @@
 
 #include <string.h>
 
+_Static_assert(DOB_HIST_LEN >= VEL_RING_LEN, "the observer history must hold the longest velocity window");
+
 /* ---- configuration from parameter values ---------------------------------- */
 static float pv_f(const ad_pvalue_t *v, uint16_t id) { return v[ad_param_index(id)].f32; }
 static uint32_t pv_u(const ad_pvalue_t *v, uint16_t id) { return v[ad_param_index(id)].u32; }
@@ -55,7 +57,9 @@ static int drv_build_config(const ad_pvalue_t *v, drv_config_t *c)
     c->vel.n_opt_samples = 1u;
     c->vel.cancel_alternate = true;
     c->vel.s_min_window = pv_u(v, AD_PARAM_VEL_S_MIN_WINDOW_SAMPLES);
-    if (c->vel.window_samples > VEL_RING_LEN || vel_configure(&c->vel) != 0) {
+    /* this build's capacity (VEL_RING_LEN, a size parameter): refused above it */
+    if (c->vel.window_samples > VEL_RING_LEN || c->vel.s_min_window > VEL_RING_LEN ||
+        vel_configure(&c->vel) != 0) {
         return -1;
     }
     c->dob.j_n_kgm2 = pv_f(v, AD_PARAM_J_NOMINAL_KGM2);

@@ -27,7 +27,7 @@
  *   after a gap); CntMalformed wrong lengths, undecodable frames and invalid
  *   slot values; CntParamReject parameter requests answered with an error.
  * Parameters that are not settable while enabled restart the estimators and
- *   observers at the next tick (clearing their 6 kB of history once, a few
+ *   observers at the next tick (clearing their history, 6 kB on the host build, once, a few
  *   thousand instructions in that one tick; the drive is idle then).
  * Context rules: FAST owns the state machine and all estimator state; MAIN
  *   (frames, parameters) hands it requests through single-writer fields
@@ -73,19 +73,14 @@ typedef struct {
 
 typedef struct drv {
     ad_port_ctx_t *port;
-    /* parameters (MAIN) and the configuration built from them */
-    ad_pvalue_t values[AD_PARAM_COUNT];
-    drv_config_t cfg_buf[2];
+    /* the configuration FAST uses (the buffers themselves are at the end) */
     volatile uint8_t cfg_active;    /* MAIN writes: index of the configuration FAST uses */
     volatile uint32_t cfg_gen;      /* MAIN: incremented on every swap */
     volatile uint32_t cfg_reset_gen;/* MAIN: cfg_gen of the last swap needing an estimator reset */
     uint32_t fast_cfg_gen;          /* FAST: last generation seen */
     uint8_t node_id;                /* in use since boot (node_id takes effect at boot) */
 
-    /* FAST-owned state */
-    enc_state_t enc;
-    vel_state_t vel;
-    dob_state_t dob;
+    /* FAST-owned state (the estimators are at the end) */
     volatile uint8_t state;         /* AD_DRIVE_STATE_* */
     volatile uint8_t faults;        /* AD_FLT_* (FAST sets, cleared by ClearFaults via FAST) */
     bool enc_primed;
@@ -122,6 +117,16 @@ typedef struct drv {
     uint32_t boot_us, last_hb_us, last_id_us;
     uint8_t deferred;               /* 0, or AD_CMD_REBOOT / AD_CMD_ENTER_BOOTLOADER after the ack */
     bool storage_fault;
+
+    /* FAST-owned estimators, then the parameters (MAIN) and the configuration
+     * built from them: the large arrays last, so the fast tick's fields are
+     * within one load's offset range (the observer before the velocity
+     * estimator: its history is the larger array) */
+    enc_state_t enc;
+    dob_state_t dob;
+    vel_state_t vel;
+    ad_pvalue_t values[AD_PARAM_COUNT];
+    drv_config_t cfg_buf[2];
 } drv_t;
 
 /* MAIN, at reset: parameters from storage (defaults when blank or invalid),

@@ -5,7 +5,7 @@
 
 int enc_configure(enc_config_t *cfg)
 {
-    if (cfg->counts_per_rev < 4u || !(cfg->gear_ratio > 0.0f)) {
+    if (cfg->counts_per_rev < 4u || cfg->counts_per_rev > ENC_MAX_COUNTS_PER_REV || !(cfg->gear_ratio > 0.0f)) {
         return -1;
     }
     cfg->rad_per_count = ENC_TWO_PI_F / (float)cfg->counts_per_rev;
@@ -50,6 +50,21 @@ int32_t enc_quad_sample(enc_state_t *st, bool a, bool b)
     return step;
 }
 
+/* x mod m for m <= 2^24 with 32-bit divisions only (no 64-bit division
+ * routine in the image): one division while x < 2^32, else Horner over the
+ * eight bytes of x (r < m <= 2^24, so (r << 8) | byte fits 32 bits). */
+static uint32_t enc_mod_u64(uint64_t x, uint32_t m)
+{
+    if ((x >> 32) == 0u) {
+        return (uint32_t)x % m;
+    }
+    uint32_t r = 0u;
+    for (int sh = 56; sh >= 0; sh -= 8) {
+        r = ((r << 8) | (uint32_t)((x >> sh) & 0xFFu)) % m;
+    }
+    return r;
+}
+
 bool enc_index(const enc_config_t *cfg, enc_state_t *st, uint16_t hw16_at_index)
 {
     /* The latched value lies within half a counter range of the last read. */
@@ -60,16 +75,16 @@ bool enc_index(const enc_config_t *cfg, enc_state_t *st, uint16_t hw16_at_index)
         st->index_pos_counts = at;
         return true;
     }
-    int64_t cpr = (int64_t)cfg->counts_per_rev;
-    int64_t r = (at - st->index_pos_counts) % cpr;
-    if (r < 0) {
-        r += cpr;
+    /* r = (at - reference) mod P, folded into (-P/2, P/2] */
+    const uint32_t cpr = cfg->counts_per_rev;
+    int64_t diff = at - st->index_pos_counts;
+    uint64_t mag = diff < 0 ? 0u - (uint64_t)diff : (uint64_t)diff;
+    uint32_t u = enc_mod_u64(mag, cpr);
+    if (diff < 0 && u != 0u) {
+        u = cpr - u;
     }
-    if (r > cpr / 2) {
-        r -= cpr;
-    }
-    int64_t tol = (int64_t)cfg->index_tolerance_counts;
-    if (r > tol || r < -tol) {
+    uint32_t off = u > cpr / 2u ? cpr - u : u; /* |r| */
+    if (off > cfg->index_tolerance_counts) {
         st->index_errors++;
         return false;
     }

@@ -24,8 +24,10 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#define ENC_MAX_COUNTS_PER_REV 16777216u /* 2^24 (params.toml max): the index check's 32-bit modulo */
+
 typedef struct {
-    uint32_t counts_per_rev;         /* x4 counts per motor revolution, >= 4 */
+    uint32_t counts_per_rev;         /* x4 counts per motor revolution, 4..ENC_MAX_COUNTS_PER_REV */
     float gear_ratio;                /* motor revolutions per joint revolution, > 0 */
     uint32_t index_tolerance_counts; /* accepted index drift, counts (noise margin) */
     /* derived by enc_configure */
@@ -43,7 +45,7 @@ typedef struct {
     uint32_t index_errors;   /* index edges off the expected position */
 } enc_state_t;
 
-/* Returns 0, or -1 when counts_per_rev < 4 or gear_ratio <= 0. */
+/* Returns 0, or -1 when counts_per_rev is outside 4..ENC_MAX_COUNTS_PER_REV or gear_ratio <= 0. */
 int enc_configure(enc_config_t *cfg);
 /* Start counting from hardware counter value hw16 at wide count 0. */
 void enc_reset(enc_state_t *st, uint16_t hw16);

@@ -112,10 +112,8 @@ static void vel_measure_sync(const vel_config_t *cfg, vel_state_t *st)
 bool vel_update(const vel_config_t *cfg, vel_state_t *st, int32_t me_counts)
 {
     int32_t me = me_counts;
-    if (me > 32767) {
-        me = 32767;
-    } else if (me < -32767) {
-        me = -32767;
+    if ((uint32_t)me + 32767u > 65534u) { /* outside -32767..32767: one test in the common case */
+        me = me > 0 ? 32767 : -32767;
     }
     st->n++;
     /* ring window over the last ring_n samples (M method, compulsory measurement) */
@@ -142,6 +140,18 @@ bool vel_update(const vel_config_t *cfg, vel_state_t *st, int32_t me_counts)
 
     if (cfg->method == VEL_METHOD_S) {
         st->cum += (uint32_t)me;
+        /* window start: the newest stored alteration at least s_min_window
+         * samples old (or the oldest stored). Alterations are stored at distinct
+         * samples and the age threshold advances one sample per tick, so at most
+         * one more alteration reaches it per tick: one step per tick keeps the
+         * start exact without a loop (a cancellation only removes the newest). */
+        const uint32_t mask = VEL_ALT_LEN - 1u;
+        {
+            uint32_t j = st->alt_tail;
+            if (j != st->alt_head && (uint32_t)(st->n - st->alt_n[(j + 1u) & mask]) >= cfg->s_min_window) {
+                st->alt_tail = (j + 1u) & mask;
+            }
+        }
         int32_t base = st->base;
         if (me != base) {
             if (me == st->prev_me) {
@@ -158,7 +168,12 @@ bool vel_update(const vel_config_t *cfg, vel_state_t *st, int32_t me_counts)
                     st->window = st->undo_window;
                     st->upd_at = st->undo_upd_at;
                     updated = true;
-                    st->alt_head = (st->alt_head - 1u) & (VEL_ALT_LEN - 1u);
+                    if (st->alt_tail == st->alt_head) {
+                        /* the start had reached the removed alteration: the one
+                         * before it is at least as old, so it is the start now */
+                        st->alt_tail = (st->alt_head - 1u) & mask;
+                    }
+                    st->alt_head = (st->alt_head - 1u) & mask;
                     st->alt_len--;
                     st->last_sign = st->undo_last_sign;
                     st->undo_valid = false;
@@ -181,17 +196,8 @@ bool vel_update(const vel_config_t *cfg, vel_state_t *st, int32_t me_counts)
                     st->undo_ring_pos = pos;
                     st->undo_dev = me - base;
                     st->last_sign = sign;
-                    /* window: from the newest stored alteration at least
-                     * s_min_window samples old (or the oldest stored). That start
-                     * only moves forward, so it is kept and advanced (amortised
-                     * O(1); a cancellation only removes the newest alteration,
-                     * which is never the start). */
-                    const uint32_t mask = VEL_ALT_LEN - 1u;
+                    /* window: from the start kept above to this alteration */
                     uint32_t j = st->alt_tail;
-                    while (j != st->alt_head && (uint32_t)(st->n - st->alt_n[(j + 1u) & mask]) >= cfg->s_min_window) {
-                        j = (j + 1u) & mask;
-                    }
-                    st->alt_tail = j;
                     uint32_t w = st->n - st->alt_n[j];
                     st->vel_rad_s = cfg->unit_vel_rad_s * (float)(int32_t)(st->cum - st->alt_c[j]) / (float)w;
                     st->window = w;

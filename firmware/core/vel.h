@@ -97,6 +97,11 @@
  *    methods use n_c from max_acc_rad_s2 (or n_opt_samples when A_max <= 0) and
  *    the S method s_min_window (vel_s_min_window_samples).
  *  - n_c and the M window are bounded by VEL_RING_LEN samples (int16 ring).
+ *    VEL_RING_LEN is a size parameter of the build (default 1024, enough for
+ *    Table 5.4's n = 1000; the STM32G4 images set 256 to fit 8 KiB of RAM). The
+ *    drive refuses vel_window_samples and vel_s_min_window_samples above it with
+ *    OutOfRange (drv.c), so a build answers its real capacity; n_c above it is
+ *    clamped to it.
  * Information age reported with each estimate: window/2 + samples held (5.8.1).
  */
 #ifndef AD_VEL_H
@@ -106,7 +111,7 @@
 #include <stdint.h>
 
 #ifndef VEL_RING_LEN
-#define VEL_RING_LEN 1024u /* longest M window / compulsory interval, samples (2 B each) */
+#define VEL_RING_LEN 1024u /* longest M window / compulsory interval / S min window, samples (2 B each) */
 #endif
 
 #ifndef VEL_ALT_LEN
@@ -138,7 +143,6 @@ typedef struct {
 } vel_config_t;
 
 typedef struct {
-    int16_t ring[VEL_RING_LEN]; /* m_e of the last ring_n samples */
     uint32_t ring_head;
     int32_t ring_sum;           /* sum of the ring window */
     uint32_t n;                 /* samples since reset (wraps) */
@@ -153,8 +157,6 @@ typedef struct {
     uint32_t undo_window;
     uint32_t undo_upd_at;
     uint32_t cum;               /* S: counts since reset (wrapping) */
-    uint32_t alt_n[VEL_ALT_LEN];/* S: sample number of the latest alterations (ring) */
-    uint32_t alt_c[VEL_ALT_LEN];/* S: cum at each of them */
     uint32_t alt_head;          /* S: slot of the newest */
     uint32_t alt_tail;          /* S: slot of the current window start */
     uint32_t alt_len;           /* S: alterations stored (1..VEL_ALT_LEN) */
@@ -166,6 +168,10 @@ typedef struct {
     uint32_t upd_at;            /* n at which the current estimate was made */
     uint32_t cancellations;     /* S: alternate pairs cancelled */
     uint32_t compulsory;        /* compulsory measurements made */
+    /* the arrays last, so the fields above are within one load's offset range */
+    uint32_t alt_n[VEL_ALT_LEN];/* S: sample number of the latest alterations (ring) */
+    uint32_t alt_c[VEL_ALT_LEN];/* S: cum at each of them */
+    int16_t ring[VEL_RING_LEN]; /* m_e of the last ring_n samples */
 } vel_state_t;
 
 /* Derive coefficients; returns 0, or -1 for a bad configuration (left unusable). */

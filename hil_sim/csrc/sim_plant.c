@@ -27,57 +27,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-typedef int (*simp_step_fn)(const int32_t *enc_counts, float *cur_ref_A_out, uint32_t n);
-typedef uint32_t (*simp_pending_fn)(void);
-
-typedef struct {
-    uint32_t n;
-    uint32_t enc_mode; /* 0 ideal, 1 full model (scale, micro, offset, stuck), 2 counts given by caller */
-    simp_step_fn adh_step;
-    simp_pending_fn adh_tx_pending;
-    /* inputs, per joint */
-    const double *pos_rad;
-    const double *vel_rad_s;
-    /* encoder */
-    const double *enc_gear;
-    const double *enc_counts_per_rad;
-    const double *enc_counts_per_rad_gear;
-    const double *enc_scale_err;
-    const double *enc_scale_harm;
-    const double *enc_scale_phase;
-    const double *enc_micro_amp;
-    const double *enc_micro_w;
-    const double *enc_micro_phase;
-    const int64_t *enc_offset;
-    const uint8_t *enc_stuck;
-    int64_t *enc_last_out;
-    int32_t *counts; /* to the drives */
-    float *cur_ref_A;
-    /* motor */
-    const double *kt;
-    const double *ripple;
-    const double *ripple_periods;
-    const double *i_max;
-    const double *gear;
-    const double *coulomb;
-    const double *viscous;
-    const double *inv_stick;
-    const int64_t *update_steps;
-    const double *i_dist_A;
-    const double *tau_dist_Nm;
-    const uint8_t *broken;
-    double *held_A;
-    double *i_A;
-    double *tau_motor_Nm;
-    double *tau_joint_Nm;
-    uint64_t motor_step;
-    uint32_t any_ripple;
-    uint32_t multirate;
-} simp_plant_t;
-
-int simp_tick(simp_plant_t *pl, double t_s);
-void simp_motor(simp_plant_t *pl);
-void simp_encoder(simp_plant_t *pl, double t_s);
+#include "sim_bus.h"
 
 void simp_encoder(simp_plant_t *pl, double t_s)
 {
@@ -147,4 +97,37 @@ int simp_tick(simp_plant_t *pl, double t_s)
     }
     simp_motor(pl);
     return (int)pl->adh_tx_pending();
+}
+
+/* Dynamic bit stuffing over n bytes, MSB first (hil_sim/py/canbits.py _stuff_bytes, same rule: a stuff
+ * bit of opposite level follows every run of five equal bits and starts the next run).
+ * state_code = level * 5 + run (run 0..4). Returns the stuff bits inserted; *state_out the state after
+ * the last bit, *last_out 1 when a stuff bit followed the last bit. */
+int simp_stuff_bytes(int state_code, const char *data, uint32_t n, int *state_out, int *last_out)
+{
+    int level = state_code / 5;
+    int run = state_code % 5;
+    int inserted = 0;
+    int last = 0;
+    for (uint32_t i = 0; i < n; ++i) {
+        const unsigned v = (unsigned char)data[i];
+        for (int b = 7; b >= 0; --b) {
+            const int bit = (int)((v >> b) & 1u);
+            if (bit == level) {
+                ++run;
+            } else {
+                level = bit;
+                run = 1;
+            }
+            last = run == 5;
+            if (last) {
+                ++inserted;
+                level = 1 - level;
+                run = 1;
+            }
+        }
+    }
+    *state_out = level * 5 + run;
+    *last_out = last;
+    return inserted;
 }

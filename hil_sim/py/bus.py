@@ -39,7 +39,7 @@ from typing import Callable
 
 import can
 
-from acceldrive.sim.canbits import Stuffing, bit_time_ns, frame_bits
+from acceldrive.sim.canbits import Stuffing, bit_time_ns, fd_actual_bits, frame_bits
 
 
 _NEVER = 1 << 62
@@ -114,6 +114,7 @@ class CanBusModel:
         self.stats = BusStats()
         self.frame_filter: FrameFilter | None = None
         self._fd = config.mode is BusMode.FD
+        self._actual = config.stuffing is Stuffing.ACTUAL
         self.wake_ns = _NEVER  # see the module doc: advance() before this is a no-op
 
     @property
@@ -124,7 +125,11 @@ class CanBusModel:
         """Bus time of ``msg`` as this bus sends it (FD bus: FD format with BRS when msg.is_fd)."""
         fd = self._fd and bool(msg.is_fd)
         brs = fd and bool(msg.bitrate_switch)
-        key = (msg.arbitration_id, bytes(msg.data), fd, brs)
+        data = msg.data if type(msg.data) is bytes else bytes(msg.data)
+        if fd and self._actual:  # the per-frame path: no cache (feedback data changes every frame)
+            nb, db = fd_actual_bits(msg.arbitration_id, data, brs)
+            return nb * self._nominal_ns + db * self._data_ns
+        key = (msg.arbitration_id, data, fd, brs)
         dur = self._dur_cache.get(key)
         if dur is None:
             bits = frame_bits(key[0], key[1], fd=fd, brs=brs, stuffing=self.config.stuffing)

@@ -116,7 +116,24 @@ def _flat_table() -> tuple[list[int], list[int], list[bool]]:
     return k_out, st_out, last_out
 
 
+_stuff_c = None  # plant.StuffC once loaded (build/libacceldrive_sim.so), else False
+
+
 def _stuff_bytes(state: tuple[int, int], data: bytes) -> tuple[int, tuple[int, int], bool]:
+    global _stuff_c
+    if _stuff_c is None:
+        try:
+            from acceldrive.sim.plant import StuffC, available
+            _stuff_c = StuffC() if available() else False
+        except (ImportError, OSError):
+            _stuff_c = False
+    if _stuff_c:
+        k, code, last = _stuff_c(state[0] * 5 + state[1], data if type(data) is bytes else bytes(data))
+        return k, (code // 5, code % 5), last
+    return _stuff_bytes_py(state, data)
+
+
+def _stuff_bytes_py(state: tuple[int, int], data: bytes) -> tuple[int, tuple[int, int], bool]:
     ks, sts, lasts = _flat_table()
     code = _state_code(state)
     total = 0
@@ -181,6 +198,23 @@ def _fd_header(can_id: int, dlc: int, brs: bool) -> tuple[int, int, tuple[int, i
     # data phase header: ESI(0) DLC(4)
     stuff_hdr, state, last = _stuff_bits(state, dlc & 0xF, 5)
     return stuff_arb, stuff_hdr, state, last
+
+
+def fd_actual_bits(can_id: int, data: bytes, brs: bool) -> tuple[int, int]:
+    """(nominal bits, data-rate bits) of an FD frame with actual stuffing: ``frame_bits`` without the
+    FrameBits object (the bus model's per-frame path; tests/sim/test_bus_timing.py compares them)."""
+    n = len(data)
+    dlc = n if n <= 8 else dlc_for_length(n, True)
+    size = FD_LENGTHS[dlc]
+    stuff_arb, stuff_data, state, last = _fd_header(can_id, dlc, brs)
+    if size:
+        k, state, last = _stuff_bytes(state, data if size == n else bytes(data) + bytes(size - n))
+        stuff_data += k
+    if last:
+        stuff_data -= 1
+    nominal = 17 + stuff_arb + FD_TAIL_NOMINAL_BITS
+    data_phase = 5 + 8 * size + stuff_data + 4 + (17 if size <= 16 else 21) + (6 if size <= 16 else 7)
+    return (nominal, data_phase) if brs else (nominal + data_phase, 0)
 
 
 def frame_bits(can_id: int, data: bytes, fd: bool = False, brs: bool = True,

@@ -81,7 +81,9 @@ class EncoderBank:
         """Counter values (int64) for joint positions ``joint_pos_rad`` at time ``t_s``."""
         if not (self._any_scale or self._any_micro or self._any_miss or self._any_offset or self._any_stuck):
             # fast path: the ideal counter (one multiply, one floor)
-            return np.floor(joint_pos_rad * self.counts_per_rad_gear).astype(np.int64)
+            out = np.floor(joint_pos_rad * self.counts_per_rad_gear).astype(np.int64)
+            self._last_out = out  # a stuck fault freezes the last value
+            return out
         theta = self.gear_ratio * joint_pos_rad
         if self._any_scale:
             theta = theta + self.scale_err * np.sin(self.scale_harm * theta + self.scale_phase)

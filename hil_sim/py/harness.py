@@ -25,7 +25,7 @@ from acceldrive.sim.faults import FaultSchedule
 from acceldrive.sim.hostlink import PipeLink, PythonCanLink
 from acceldrive.sim.minihost import ControlLaw, HostJoint, MiniHost
 from acceldrive.sim.rig import Rig
-from acceldrive.sim.sim import SimOptions, Simulator
+from acceldrive.sim.sim import CycleOrder, SimOptions, Simulator, TimeMode
 
 _channel_ids = itertools.count()
 
@@ -80,8 +80,9 @@ def run_rig(rig: Rig, law: ControlLaw, duration_s: float, *, options: SimOptions
     else:
         raise ValueError(f"link {link!r}: 'pipe' or 'virtual'")
     sim = Simulator(rig, client, sim_link, opts, faults)
+    feedback_order = opts.time_mode is TimeMode.LOCKSTEP and opts.cycle_order is CycleOrder.FEEDBACK
     mini = MiniHost(host_bus, host_joints(rig), rig.host_period_s, rig.bus.mode is BusMode.FD, law, params=params,
-                    start_s=host_start_s)
+                    start_s=host_start_s, refs_after_feedback=feedback_order)
     n_cycles = int(round(duration_s / rig.host_period_s))
     if host_silent_after_s is not None:
         n_cycles = int(round(host_silent_after_s / rig.host_period_s))
@@ -89,6 +90,8 @@ def run_rig(rig: Rig, law: ControlLaw, duration_s: float, *, options: SimOptions
     if host == "inline":
         mini.inline_cycles = n_cycles
         sim.host_step = mini.inline_cycle
+        if feedback_order:
+            sim.host_refs_step = mini.inline_refs
     elif host == "thread":
         thread = mini.start_thread(n_cycles)
     else:

@@ -101,6 +101,16 @@ class PipeBus(can.BusABC):
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self._rx.get(timeout), False
 
+    def recv_pending(self) -> list[can.Message]:
+        """Every frame waiting now, in order, without blocking (``recv(0)`` until None, under one lock);
+        the bus filters apply as in ``recv``. Not python-can API: a host checks for it (MiniHost does)."""
+        with self._rx.cond:
+            frames = list(self._rx.frames)
+            self._rx.frames.clear()
+        if self._filters is None:
+            return frames
+        return [m for m in frames if self._matches_filters(m)]
+
     def shutdown(self) -> None:
         self._tx.closed = True
         with self._tx.cond:

@@ -34,9 +34,113 @@ from typing import Callable
 
 import can
 
-from acceldrive.protocol import COUNTER_MODULO, PARAMS, PROTOCOL, ProtocolError, pack_param_value, unwrap_counts
+from acceldrive.protocol import (COUNTER_MODULO, PARAMS, PROTOCOL, REF_FORMS, Decoded, ProtocolError, e2e_crc,
+                                 pack_param_value, round_half_away, unwrap_counts)
+
 
 DRIVE_TO_HOST = ("FbMotion", "FbTorque", "FbFd", "CommandAck", "Heartbeat", "Identity", "ParamResp")
+FAST_MESSAGES = ("FbFd", "FbMotion", "FbTorque")
+
+
+class FastFeedbackDecoder:
+    """Decoder of the feedback frames, generated at start from the DBC's signal layout (start bit, length,
+    sign, scale, offset, limits of every signal of FAST_MESSAGES, all little-endian): one int.from_bytes
+    and unrolled shifts per frame instead of cantools. It gives the very ``Decoded`` of acceldrive.protocol
+    (tests/sim/test_fast_decode.py checks them equal); a frame it does not handle exactly (other ids,
+    wrong length, a raw value outside the DBC limits) goes to ``PROTOCOL.decode_frame``, so errors are
+    the protocol's own exceptions."""
+
+    def __init__(self) -> None:
+        self._by_base: dict[int, tuple[str, int, Callable[[int], dict | None]]] = {}
+        for name in FAST_MESSAGES:
+            m = PROTOCOL.db.get_message_by_name(name)
+            lines = ["def _dec(v):"]
+            items = []
+            for i, sg in enumerate(m.signals):
+                if sg.byte_order != "little_endian":
+                    raise ValueError(f"{name}.{sg.name}: big-endian signals have no fast path")
+                scale, offset = float(sg.scale), float(sg.offset)
+                lo = round(sg.minimum / scale - offset / scale)
+                hi = round(sg.maximum / scale - offset / scale)
+                lines.append(f"    r{i} = (v >> {sg.start}) & {(1 << sg.length) - 1}")
+                if sg.is_signed:
+                    lines.append(f"    if r{i} & {1 << (sg.length - 1)}: r{i} -= {1 << sg.length}")
+                lines.append(f"    if r{i} < {lo} or r{i} > {hi}: return None")
+                scaled = not (scale == 1 and offset == 0)
+                items.append(f"{sg.name!r}: r{i} * {scale!r} + {offset!r}" if scaled else f"{sg.name!r}: r{i}")
+            lines.append("    return {" + ", ".join(items) + "}")
+            ns: dict = {}
+            exec("\n".join(lines), ns)  # noqa: S102 - source built above from the DBC's numbers only
+            self._by_base[PROTOCOL.frame_id(name, 0)] = (name, m.length, ns["_dec"])
+
+    def decode(self, msg: can.Message) -> Decoded:
+        cid = msg.arbitration_id
+        entry = self._by_base.get(cid & ~0x1F) if not msg.is_extended_id else None
+        if entry is None or len(msg.data) != entry[1]:
+            return PROTOCOL.decode_frame(msg)
+        values = entry[2](int.from_bytes(msg.data, "little"))
+        if values is None:
+            return PROTOCOL.decode_frame(msg)  # raises the protocol's ValueOutOfRange
+        return Decoded(entry[0], cid & 0x1F, values, cid)
+
+
+class FastRefEncoder:
+    """AccRef frames from the DBC's slot layout (int16 slots, scale, limits), with the protocol's own
+    rounding (round_half_away) and E2E CRC (e2e_crc): the bytes of ``PROTOCOL.make_accref``
+    (tests/sim/test_fast_decode.py checks them equal), without cantools per frame."""
+
+    def __init__(self) -> None:
+        self._forms: dict[str, tuple] = {}
+        for form in REF_FORMS:
+            m = PROTOCOL.db.get_message_by_name(form)
+            sig = {sg.name: sg for sg in m.signals}
+            slots = sorted((sg for sg in m.signals if sg.name.startswith("AccRef")), key=lambda sg: int(sg.name[6:]))
+            cnt = sig["E2eCounter"]
+            s0 = slots[0]
+            ok = (all(sg.length == 16 and sg.is_signed and sg.start % 8 == 0 and sg.byte_order == "little_endian"
+                      and sg.offset == 0 and sg.scale == s0.scale for sg in slots)
+                  and cnt.start == 8 and cnt.length == 4 and sig["E2eCrc"].start == 0)
+            if not ok:
+                raise ValueError(f"{form}: layout without a fast path")
+            scale = float(s0.scale)
+            lo, hi = round(s0.minimum / scale), round(s0.maximum / scale)
+            self._forms[form] = (m.length, [sg.start // 8 for sg in slots], scale, lo, hi, PROTOCOL.is_fd(form))
+        sync = PROTOCOL.db.get_message_by_name("Sync")
+        sig = {sg.name: sg for sg in sync.signals}
+        fields = [sig["SyncCounter"], sig["HostTime"]]
+        if len(sync.signals) != 2 or any(sg.byte_order != "little_endian" or sg.is_signed or sg.scale != 1
+                                         or sg.offset != 0 for sg in fields):
+            raise ValueError("Sync: layout without a fast path")
+        self._sync_starts = [sg.start for sg in fields]
+        self._sync_masks = [(1 << sg.length) - 1 for sg in fields]
+        self._sync_len, self._sync_id, self._sync_fd = sync.length, PROTOCOL.frame_id("Sync"), PROTOCOL.is_fd("Sync")
+
+    def make_sync(self, counter: int, host_time_us: int, fd_bus: bool) -> can.Message:
+        """The bytes of ``PROTOCOL.make_sync`` from the DBC's Sync layout (unscaled little-endian fields)."""
+        v = 0
+        values = (counter & 0xFFFF, host_time_us & 0xFFFFFFFF)
+        for start, mask, value in zip(self._sync_starts, self._sync_masks, values):
+            v |= (value & mask) << start
+        fd = self._sync_fd or fd_bus
+        return can.Message(arbitration_id=self._sync_id, data=v.to_bytes(self._sync_len, "little"),
+                           is_extended_id=False, is_fd=fd, bitrate_switch=fd)
+
+    def make_accref(self, group: int, acc_rad_s2: list[float], counter: int, fd_bus: bool) -> can.Message:
+        form = PROTOCOL.smallest_ref_form(len(acc_rad_s2), fd_bus)
+        length, offsets, scale, lo, hi, form_fd = self._forms[form]
+        if not 0 <= counter < COUNTER_MODULO:
+            raise ProtocolError(f"E2E counter {counter} outside 0..{COUNTER_MODULO - 1}")
+        data = bytearray(length)
+        data[1] = counter
+        for off, a in zip(offsets, acc_rad_s2):
+            a = float(a)
+            r = 0 if a != a else round_half_away(a / scale)  # NaN: 0, as the codec
+            r = lo if r < lo else hi if r > hi else r
+            data[off:off + 2] = (r & 0xFFFF).to_bytes(2, "little")
+        cid = PROTOCOL.frame_id(form, group)
+        data[0] = e2e_crc(cid, data)
+        fd = form_fd or fd_bus
+        return can.Message(arbitration_id=cid, data=bytes(data), is_extended_id=False, is_fd=fd, bitrate_switch=fd)
 
 
 @dataclass
@@ -83,8 +187,15 @@ class HostJoint:
 class MiniHost:
     def __init__(self, bus: can.BusABC, joints: list[HostJoint], period_s: float, fd_bus: bool, law: ControlLaw,
                  params: dict[int, dict[str, float]] | None = None, first_frame_timeout_s: float = 1.0,
-                 rest_timeout_s: float = 0.01, filter_own: bool = False, start_s: float = 0.0) -> None:
+                 rest_timeout_s: float = 0.01, filter_own: bool = False, start_s: float = 0.0,
+                 fast_decode: bool = True, refs_after_feedback: bool = False) -> None:
+        # True: a cycle is Sync(k), wait for Sync(k)'s feedback, then the references computed from it
+        # (the simulator's CycleOrder.FEEDBACK, a real bus); False: Sync(k) and references in one batch
+        self.refs_after_feedback = refs_after_feedback
         self.bus = bus
+        # feedback through the DBC-built fast decoder (same values); False: acceldrive.protocol for all
+        self._decode = FastFeedbackDecoder().decode if fast_decode else PROTOCOL.decode_frame
+        self._ref_encoder = FastRefEncoder() if fast_decode else None
         self.joints = joints
         self.period_s = period_s
         self.fd = fd_bus
@@ -119,6 +230,10 @@ class MiniHost:
 
     # ---- building a cycle's batch ---------------------------------------------------------------
     def _batch(self) -> list[can.Message]:
+        """Sync first, then the references (computed from the feedback the host has now)."""
+        return self._batch_head() + self._batch_refs()
+
+    def _batch_head(self) -> list[can.Message]:
         k = self.cycle
         t_s = k * self.period_s
         out: list[can.Message] = []
@@ -137,7 +252,16 @@ class MiniHost:
                 out.append(PROTOCOL.make_command(j.node, "Enable"))
                 self._pending_acks.add(j.node)
             self.phase = "WAIT_ENABLE"
-        out.append(PROTOCOL.make_sync(k, int(round(t_s * 1e6)), fd_bus=self.fd))
+        if self._ref_encoder is not None:
+            out.append(self._ref_encoder.make_sync(k, int(round(t_s * 1e6)), self.fd))
+        else:
+            out.append(PROTOCOL.make_sync(k, int(round(t_s * 1e6)), fd_bus=self.fd))
+        return out
+
+    def _batch_refs(self) -> list[can.Message]:
+        k = self.cycle
+        t_s = k * self.period_s
+        out: list[can.Message] = []
         # References stream from the cycle that sends Enable on: an enabled drive's watchdog
         # (3 ms by default) must never wait for the host to see every CommandAck.
         if self.phase in ("WAIT_ENABLE", "RUN"):
@@ -150,7 +274,10 @@ class MiniHost:
                 values = [0.0] * n_slots
                 for slot, i in members:
                     values[slot] = refs[i]
-                msg, _ = PROTOCOL.make_accref(g, values, self._counters[g], fd_bus=self.fd)
+                if self._ref_encoder is not None:
+                    msg = self._ref_encoder.make_accref(g, values, self._counters[g], self.fd)
+                else:
+                    msg, _ = PROTOCOL.make_accref(g, values, self._counters[g], fd_bus=self.fd)
                 self._counters[g] = (self._counters[g] + 1) % COUNTER_MODULO
                 out.append(msg)
                 self.refs_sent += 1
@@ -159,7 +286,7 @@ class MiniHost:
     # ---- feedback -----------------------------------------------------------------------------------
     def _handle(self, msg: can.Message) -> None:
         try:
-            d = PROTOCOL.decode_frame(msg)
+            d = self._decode(msg)
         except ProtocolError:
             self.decode_errors += 1
             return
@@ -229,6 +356,14 @@ class MiniHost:
             for i in range(n_cycles):
                 if self.stop_event.is_set():
                     break
+                if self.refs_after_feedback:
+                    for m in self._batch_head():
+                        self.bus.send(m)
+                    self._wait_feedback()
+                    for m in self._batch_refs():
+                        self.bus.send(m)
+                    self.cycle += 1
+                    continue
                 for m in self._batch():
                     self.bus.send(m)
                 if i < n_cycles - 1:  # the answer to the last Sync falls after the run's end
@@ -245,6 +380,14 @@ class MiniHost:
         a thread hand-over per cycle."""
         if self.error is not None or self.cycle >= self.inline_cycles:
             return
+        if self.refs_after_feedback:
+            try:
+                self._read_all()  # feedback that came after last cycle's references phase
+                for m in self._batch_head():
+                    self.bus.send(m)
+            except BaseException as exc:
+                self.error = exc
+            return
         try:
             if self.cycle > 0:
                 while True:
@@ -257,6 +400,35 @@ class MiniHost:
                     if len(self.missing_cycles) < 100:
                         self.missing_cycles.append(self.cycle - 1)
             for m in self._batch():
+                self.bus.send(m)
+            self.cycle += 1
+        except BaseException as exc:
+            self.error = exc
+
+    def _read_all(self) -> None:
+        take = getattr(self.bus, "recv_pending", None)  # PipeBus: the whole hand-over at once
+        if take is not None:
+            for msg in take():
+                self._handle(msg)
+            return
+        while True:
+            msg = self.bus.recv(0.0)
+            if msg is None:
+                return
+            self._handle(msg)
+
+    def inline_refs(self) -> None:
+        """Second half of an inline cycle (refs_after_feedback): the simulator has just published the
+        feedback of this cycle's Sync (or its deadline passed): read it, send the references."""
+        if self.error is not None or self.cycle >= self.inline_cycles:
+            return
+        try:
+            self._read_all()
+            if not self._feedback_complete(self.cycle & 0xFF):
+                self.missing_feedback += 1
+                if len(self.missing_cycles) < 100:
+                    self.missing_cycles.append(self.cycle)
+            for m in self._batch_refs():
                 self.bus.send(m)
             self.cycle += 1
         except BaseException as exc:

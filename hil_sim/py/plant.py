@@ -26,16 +26,18 @@ from acceldrive.sim.encoder import EncoderBank
 from acceldrive.sim.motor import MotorBank
 
 _REPO = Path(__file__).resolve().parents[2]
-_SRC = _REPO / "hil_sim" / "csrc" / "sim_plant.c"
+_SRC = _REPO / "hil_sim" / "csrc" / "sim_bus.h"
 LIB_PATH = _REPO / "build" / "libacceldrive_sim.so"
 
 _ffi = FFI()
 _text = _SRC.read_text()
-_m = re.search(r"(typedef int \(\*simp_step_fn\).*?void simp_encoder\(simp_plant_t \*pl, double t_s\);)", _text, re.S)
+_m = re.search(r"/\* cffi-begin \*/(.*?)/\* cffi-end \*/", _text, re.S)
 if _m is None:
-    raise ImportError(f"{_SRC}: declarations block not found")
+    raise ImportError(f"{_SRC}: cffi-begin/cffi-end block not found")
 _ffi.cdef(_m.group(1))
-_ffi.cdef("int adh_step(const int32_t *enc_counts, float *cur_ref_A_out, uint32_t n);\nuint32_t adh_tx_pending(void);")
+_ffi.cdef("int adh_step(const int32_t *enc_counts, float *cur_ref_A_out, uint32_t n);\nuint32_t adh_tx_pending(void);\n"
+          "int adh_rx_all(uint16_t id, const uint8_t *data, uint8_t len, uint8_t flags);\n"
+          "int adh_tx_pop(uint32_t *drive, uint16_t *id, uint8_t *data, uint8_t *len, uint8_t *flags);")
 _lib = None
 _host = None
 
@@ -142,3 +144,120 @@ class PlantC:
         if r < 0:
             raise RuntimeError(f"adh_step failed ({r})")
         return r
+
+
+class StuffC:
+    """canbits' byte-wise stuffing in C (same rule, tests/sim/test_plant_c.py checks them equal)."""
+
+    def __init__(self) -> None:
+        lib, _ = _load()
+        self._f = lib.simp_stuff_bytes
+        self._st = _ffi.new("int *")
+        self._last = _ffi.new("int *")
+
+    def __call__(self, state_code: int, data: bytes) -> tuple[int, int, bool]:
+        k = self._f(state_code, data, len(data), self._st, self._last)
+        return k, self._st[0], bool(self._last[0])
+
+
+class CBusStats:
+    """bus.BusStats' fields, read from the C bus."""
+
+    def __init__(self, b) -> None:
+        self._b = b
+
+    frames = property(lambda self: int(self._b.frames))
+    busy_ns = property(lambda self: int(self._b.busy_ns))
+    dropped_tx_full = property(lambda self: int(self._b.dropped_tx_full))
+    max_queue_frames = property(lambda self: int(self._b.max_queue))
+    lost = 0
+    duplicated = 0
+    delayed = 0
+
+
+def cbus_supported(config, n_nodes: int, frame_filter) -> bool:
+    """Whether the C bus models this configuration (else bus.py: frame faults, worst-case stuffing)."""
+    from acceldrive.sim.canbits import Stuffing
+    return (frame_filter is None and config.stuffing is Stuffing.ACTUAL and config.tx_queue_frames <= 64
+            and n_nodes <= 66)
+
+
+class CBus:
+    """The C bus (hil_sim/csrc/sim_bus.c): bus.py's model, stepped inside ``simb_tick`` with the drives.
+
+    Python submits the host's and foreign frames (``submit``, same rules as CanBusModel.submit) and
+    ``drain``s the delivered frames (for the host, the log and the latency statistics) when it needs them.
+    """
+
+    def __init__(self, config, n_nodes: int, n_drives: int, host_node: int) -> None:
+        from acceldrive.sim.bus import BusMode
+        from acceldrive.sim.canbits import bit_time_ns
+        lib, host = _load()
+        self.lib = lib
+        self.config = config
+        b = _ffi.new("simb_bus_t *")
+        self._b = b
+        b.n_nodes = n_nodes
+        b.n_drives = n_drives
+        b.host_node = host_node
+        b.qcap = config.tx_queue_frames
+        self._fd = config.mode is BusMode.FD
+        b.fd = 1 if self._fd else 0
+        b.nominal_ns = bit_time_ns(config.nominal_bps)
+        b.data_ns = bit_time_ns(config.data_bps) if self._fd else b.nominal_ns
+        b.adh_rx_all = host.adh_rx_all
+        b.adh_tx_pop = host.adh_tx_pop
+        self.stats = CBusStats(b)
+        self._buffer = _ffi.buffer
+
+    def duration_ns(self, msg) -> int:
+        fd = self._fd and bool(msg.is_fd)
+        data = bytes(msg.data)
+        return int(self.lib.simb_duration_ns(self._b, msg.arbitration_id, data, len(data), 1 if fd else 0,
+                                             1 if fd and msg.bitrate_switch else 0))
+
+    def submit(self, node: int, msg, t_ns: int) -> bool:
+        if msg.is_fd and not self._fd:
+            raise ValueError(f"FD frame 0x{msg.arbitration_id:03X} submitted on a classic bus")
+        data = bytes(msg.data)
+        flags = (1 if msg.is_fd else 0) | (2 if msg.bitrate_switch else 0)
+        r = self.lib.simb_submit(self._b, node, msg.arbitration_id, data, len(data), flags, t_ns)
+        if r < 0:
+            raise ValueError(f"frame 0x{msg.arbitration_id:03X} from node {node} refused by the bus ({r})")
+        return bool(r)
+
+    def submit_raw(self, node: int, can_id: int, data: bytes, flags: int, t_ns: int) -> bool:
+        """``submit`` from fields (flags: bit0 FD, bit1 BRS)."""
+        r = self.lib.simb_submit(self._b, node, can_id, data, len(data), flags, t_ns)
+        if r < 0:
+            raise ValueError(f"frame 0x{can_id:03X} from node {node} refused by the bus ({r})")
+        return bool(r)
+
+    def drain(self) -> list[tuple]:
+        """Frames delivered since the last drain: (t_ns, submit_ns, start_ns, window_ns, src, id, data, flags)."""
+        b = self._b
+        n = b.rec_len
+        if n == 0:
+            return []
+        if b.rec_overflow:
+            raise RuntimeError("C bus record buffer overflowed (drain more often)")
+        buf = self._buffer
+        out = []
+        for i in range(n):
+            r = b.rec[i]
+            out.append((r.t_ns, r.submit_ns, r.start_ns, r.window_ns, r.src, r.id, buf(r.data, r.len)[:], r.flags))
+        self.lib.simb_drained(b)
+        return out
+
+    @property
+    def drive_rejects(self) -> int:
+        return int(self._b.drive_rejects)
+
+    def feedback_seen(self) -> int:
+        return int(self._b.fb_seen) if self._b.sync_delivered else -1
+
+    def load(self, elapsed_ns: int) -> float:
+        return self.stats.busy_ns / elapsed_ns if elapsed_ns > 0 else 0.0
+
+    def pending(self) -> int:
+        return int(self._b.queued) + int(self._b.has_flight)

@@ -2,25 +2,51 @@
 
 One physics step (dt_s, default 100 us) is one fast tick of every drive:
 
-    1. joint states from pybullet -> encoder model -> counts
+    1. joint states from pybullet (one getJointStates for all joints) -> encoder model -> counts
     2. drive core (one batched C call for all drives): counts -> current references
     3. frames the drives queued go on the bus at this step's time
-    4. amplifier/motor model: currents -> joint torques -> pybullet (re-sent every step)
+    4. amplifier/motor model: currents -> joint torques -> pybullet (one setJointMotorControlArray,
+       re-sent every step)
     5. pybullet steps; the bus runs to the end of the step; frames that finished
        reach the drives (before their next tick) or wait for the host.
+
+With build/libacceldrive_sim.so (``make``; SimOptions.plant_c, bus_c) steps 1-5 but the pybullet calls are
+one C call (plant.py: hil_sim/csrc/sim_plant.c, sim_bus.c): the same equations as encoder.py and
+motor.py and the same bus model as bus.py (tests/sim/test_plant_c.py, test_bus_c.py compare them; frame
+faults keep bus.py). The C bus records what it delivered; the simulator reads the records when it hands
+frames to the host (and at the end of a run) to log them and keep the latency statistics.
 
 Every host cycle (``host.period_s``, default 1 ms = 10 steps), at its start t_k:
 
     a. the frames that reached the host during (t_{k-1}, t_k] are published to
        it, each stamped with the bus time of its end of transmission;
     b. LOCKSTEP (default): the simulator waits for the host's batch of this
-       cycle: a Sync frame and, after it, one reference frame for every group
+       cycle. Two cycle orders (``SimOptions.cycle_order``):
+
+       FEEDBACK (default; a real bus, where the host waits for feedback and sends its references
+       mid-cycle): the batch is the host's frames up to and with its Sync (commands and parameter
+       requests before the Sync belong to it); it goes on the bus at t_k. The simulator then steps
+       on until every drive's feedback answering that Sync (FbFd, or FbMotion and FbTorque on a
+       classic bus) has been delivered, or until ``feedback_deadline_s`` after t_k (default: the end
+       of the cycle), publishes what reached the host, waits for the host's references (one frame
+       for every group it referenced before; a Sync ends the wait and stays for the next cycle) and
+       puts them on the bus at that simulated time t_f. References computed from SYNC k's feedback
+       are thus applied in cycle k: measurement-to-actuation delay (drive tick of Sync k -> tick
+       that takes the reference) about 0.2 ms for one FD drive, 0.8 ms for ten at 80 % bus load
+       (``meas_to_act_us`` in the summary; tests/sim/test_cycle_order.py, make bench-sim). A group a
+       host starts referencing is not waited for in its first references phase: that frame goes with
+       the next Sync, once (runs stay independent of thread timing).
+
+       BATCH (the older rule): a Sync frame and, after it, one reference frame for every group
        the host referenced in its previous batch (frames before the Sync, such
        as commands or parameter requests, belong to the batch too; a second
        Sync starts the next batch). When a host starts referencing a group,
        its first reference comes after a batch closed on its Sync, so it goes
        on the bus with the next cycle, once; from then on the host's Sync and
-       references share their cycle. Nothing here depends on wall time, so
+       references share their cycle: references computed from SYNC k's feedback go on the bus with
+       Sync k+1, one host cycle later than on a real bus (delay 1.1 ms).
+
+       Nothing here depends on wall time, so
        runs repeat exactly, up to the first timeout. Protocol v1 has the host send Sync first
        in each cycle, which is what this rule relies on. A batch that is not
        complete within ``host_timeout_s`` of wall time is a reported timeout
@@ -56,7 +82,7 @@ from acceldrive.sim.encoder import EncoderBank
 from acceldrive.sim.faults import FaultSchedule
 from acceldrive.sim.hostlink import HostLink
 from acceldrive.sim.motor import MotorBank
-from acceldrive.sim.plant import PlantC
+from acceldrive.sim.plant import CBus, PlantC, cbus_supported
 from acceldrive.sim.plant import available as plant_available
 from acceldrive.sim.rig import Rig
 from acceldrive.sim.world import PhysicsWorld
@@ -73,6 +99,16 @@ NODE_MASK = 0x1F
 class TimeMode(enum.Enum):
     LOCKSTEP = "lockstep"
     REALTIME = "realtime"
+
+
+class CycleOrder(enum.Enum):
+    """Where the host's references of a lockstep cycle go on the bus (see the module doc)."""
+
+    BATCH = "batch"  # with the cycle's Sync at t_k: references computed from SYNC k-1's feedback
+    FEEDBACK = "feedback"  # after SYNC k's feedback reached the host (or the feedback deadline), as on a real bus
+
+
+FB_BASES = (0x140, 0x100, 0x120)  # FbFd, FbMotion, FbTorque (protocol v1 bases)
 
 
 @dataclass
@@ -92,6 +128,14 @@ class SimOptions:
     # encoder, drive tick and motor model in one C call (build/libacceldrive_sim.so, plant.py); False or a
     # missing library: the numpy models of encoder.py and motor.py (the reference the C is tested against)
     plant_c: bool = True
+    bus_c: bool = True  # with plant_c: the bus model in C as well (plant.CBus; bus.py when frame faults are set)
+    # lockstep cycle order (module doc): FEEDBACK = the host gets SYNC k's feedback mid-cycle and its
+    # references go on the bus at that simulated time; BATCH = the older rule (references with Sync k+1)
+    cycle_order: CycleOrder = CycleOrder.FEEDBACK
+    # FEEDBACK: the references phase starts when every drive's feedback to Sync k was delivered, or at
+    # t_k + this (s) at the latest (None: the end of the cycle); feedback later than that is published
+    # at the next cycle's start
+    feedback_deadline_s: float | None = None
 
 
 @dataclass
@@ -152,6 +196,11 @@ class Simulator:
                                                "host_silent")]
         self.frames_injected = 0
         self.bus.frame_filter = self.faults.frame_filter()
+        # the bus in C too (plant.CBus, stepped inside the plant's call) unless it needs bus.py (frame faults)
+        self.cbus = False
+        if self.plant is not None and self.opt.bus_c and cbus_supported(rig.bus, n + 2, self.bus.frame_filter):
+            self.bus = CBus(rig.bus, n + 2, n, self.host_node)
+            self.cbus = True
         self.dt_ns = int(round(rig.physics.dt_s * 1e9))
         self.steps_per_cycle = rig.steps_per_host_cycle
         self.step_index = 0
@@ -183,6 +232,26 @@ class Simulator:
         self._sensors = bool(rig.force_sensors)
         self._powered = False
         self.host_step: Callable[[], None] | None = None
+        # FEEDBACK cycle order: the inline host's second half (read feedback, send references)
+        self.host_refs_step: Callable[[], None] | None = None
+        self._fb_order = self.opt.time_mode is TimeMode.LOCKSTEP and self.opt.cycle_order is CycleOrder.FEEDBACK
+        self._fb_wait = False  # between Sync k on the bus and the references phase
+        self._fb_sync_delivered = False
+        self._fb_seen: set[tuple[int, int]] = set()
+        self._fb_need = n * (1 if rig.bus.mode.value == "fd" else 2)
+        self._fb_deadline_step = 0
+        dl = self.opt.feedback_deadline_s
+        self._fb_deadline_steps = (self.steps_per_cycle if dl is None
+                                   else max(1, min(self.steps_per_cycle, int(round(dl / rig.physics.dt_s)))))
+        self.refs_phases = 0  # FEEDBACK: reference phases run
+        self.refs_phase_deadline = 0  # of them, started by the deadline (feedback incomplete)
+        self.refs_delay_ns: list[int] = []  # t_k -> references phase (Sync submit to reference submit)
+        # measurement-to-actuation delay: drive tick that took Sync k (the feedback's sample) -> first drive
+        # tick that takes a reference frame the host sent after Sync k's complete feedback reached it
+        self.meas_to_act_ns: list[int] = []
+        self._sync_tick_ns: int | None = None
+        self._sync_published = True
+        self._act_pending: list[tuple[int, int]] = []  # (publish time, measurement tick)
 
     # ---- public --------------------------------------------------------------------------------
     @property
@@ -204,12 +273,20 @@ class Simulator:
         if self.step_index == 0 and not self._powered:
             self._power_up()
         end = self.step_index + steps
+        step = self._step_c if self.plant is not None else self._step
+        spc = self.steps_per_cycle
         while self.step_index < end:
-            if self.step_index % self.steps_per_cycle == 0:
+            if self.step_index % spc == 0:
+                if self._fb_wait:
+                    self._refs_phase()  # feedback incomplete at the end of the cycle
                 self._host_cycle()
                 if bar is not None and self.host_cycles % 100 == 0:
                     bar.update(round(self.t_s - bar.n, 3))
-            self._step()
+            step()
+            if self._fb_wait and (self._fb_complete() or self.step_index >= self._fb_deadline_step):
+                self._refs_phase()
+        if self.cbus:
+            self._drain()  # the log and the statistics have every frame delivered so far
         self.wall_s += time.perf_counter() - t0
         if bar is not None:
             bar.close()
@@ -272,8 +349,9 @@ class Simulator:
             self._record(t_next * 1e-9, cur_ref)
 
     def _step_c(self) -> None:
-        """The same step with the plant in one C call: one pybullet read of all joints, one C call,
-        one torque write; the bus runs only on steps where a frame starts or ends (bus.wake_ns)."""
+        """The same step with the plant in one C call: one pybullet read of all joints, one C call
+        (encoder, drives, motor and, with the C bus, the bus to the end of the step), one torque write.
+        With bus.py the bus runs only on steps where a frame starts or ends (bus.wake_ns)."""
         k = self.step_index
         t_ns = k * self.dt_ns
         t_s = t_ns * 1e-9
@@ -284,22 +362,31 @@ class Simulator:
             pl.sync_faults()
         if self._inject:
             self._inject_frames(t_ns)
-        states = _getJointStates(world.body, world.driven, physicsClientId=world.client)
-        pl.pos_p[0:self.n] = [st[0] for st in states]
-        pl.vel_p[0:self.n] = [st[1] for st in states]
-        if pl.tick(t_s):
+        n = self.n
+        pos, vel, _, _ = zip(*_getJointStates(world.body, world.driven, physicsClientId=world.client))
+        pl.pos_p[0:n] = pos
+        pl.vel_p[0:n] = vel
+        t_next = t_ns + self.dt_ns
+        if self.cbus:  # encoder, drives, their frames onto the bus, motor, bus to t_next: one call
+            if pl.enc_numpy:
+                pl.counts[:] = self.encoders.counts(pl.pos, t_s)
+            r = pl.lib.simb_tick(pl._pl, self.bus._b, t_s, t_ns, t_next)
+            if r < 0:
+                raise RuntimeError(f"simb_tick failed ({r})")
+            if r > 2048:
+                self._drain()
+        elif pl.tick(t_s):
             bus = self.bus
             for drive, msg in self.drives.pop_tx():
                 bus.submit(drive, msg, t_ns)
-        _setJointMotorControlArray(world.body, world.driven, _TORQUE_CONTROL, forces=pl.unpack(pl.tau_p, self.n),
+        _setJointMotorControlArray(world.body, world.driven, _TORQUE_CONTROL, forces=pl.unpack(pl.tau_p, n),
                                    physicsClientId=world.client)
         if self._ext:
             world.apply_external(t_s)
         _stepSimulation(physicsClientId=world.client)
         if self.opt.trace_fast:
             self.trace.fast_cur_A.append(pl.i_A.copy())
-        t_next = t_ns + self.dt_ns
-        if t_next >= self.bus.wake_ns:
+        if not self.cbus and t_next >= self.bus.wake_ns:
             for d in self.bus.advance(t_next):
                 self._deliver(d, t_next)
         self.step_index = k + 1
@@ -308,29 +395,52 @@ class Simulator:
 
     def _deliver(self, d: Delivery, t_next_ns: int) -> None:
         msg = d.msg
-        src = d.src
+        if self._account(d.t_ns, d.submit_ns, d.src, msg.arbitration_id, msg.data, bool(msg.is_fd),
+                         bool(msg.bitrate_switch), t_next_ns):
+            self.drive_rejects += self.drives.rx_all(msg)
+
+    def _drain(self) -> None:
+        """C bus: account for the frames it delivered (it gave the drives theirs already)."""
+        for t_ns, submit_ns, _start, window_ns, src, cid, data, flags in self.bus.drain():
+            self._account(t_ns, submit_ns, src, cid, data, bool(flags & 1), bool(flags & 2), window_ns)
+
+    def _account(self, t_ns: int, submit_ns: int, src: int, cid: int, data: bytes, is_fd: bool, brs: bool,
+                 t_next_ns: int) -> bool:
+        """Log, latency, hand-over to the host and cycle bookkeeping of one delivered frame; True when the
+        drives receive it (frames from the host or a foreign node)."""
         to_host = src != self.host_node  # drives' and foreign frames reach the host
         stamped = None
         if to_host or self._logger is not None:
-            stamped = can.Message(timestamp=d.t_ns * 1e-9, arbitration_id=msg.arbitration_id, data=msg.data,
-                                  is_extended_id=False, is_fd=msg.is_fd, bitrate_switch=msg.bitrate_switch,
+            stamped = can.Message(timestamp=t_ns * 1e-9, arbitration_id=cid, data=data,
+                                  is_extended_id=False, is_fd=is_fd, bitrate_switch=brs,
                                   channel=self.opt.channel_name, is_rx=True)
             if self._logger is not None:
                 self._logger.on_message_received(stamped)
-        key = (src == self.host_node, src < self.n, msg.arbitration_id)
+        key = (src == self.host_node, src < self.n, cid)
         lat = self._lat_lists.get(key)
         if lat is None:
             prefix = "h2d:" if key[0] else ("d2h:" if key[1] else "foreign:")
-            lat = self.latency_ns.setdefault(prefix + self._name(msg.arbitration_id), [])
+            lat = self.latency_ns.setdefault(prefix + self._name(cid), [])
             self._lat_lists[key] = lat
-        lat.append(d.t_ns - d.submit_ns)
+        lat.append(t_ns - submit_ns)
         if to_host:
             self._to_host.append(stamped)
             if src < self.n:
-                return  # a drive's frame: drives do not listen to each other
-        else:
-            self.tick_latency_ns.append(t_next_ns - d.submit_ns)  # the drives take it before their next tick
-        self.drive_rejects += self.drives.rx_all(msg)
+                if self._fb_sync_delivered and (cid & ~NODE_MASK) in FB_BASES:
+                    self._fb_seen.add((src, cid & ~NODE_MASK))
+                return False  # a drive's frame: drives do not listen to each other
+            return True
+        self.tick_latency_ns.append(t_next_ns - submit_ns)  # the drives take it before their next tick
+        if cid == 0:
+            self._fb_sync_delivered = True  # feedback from here on answers this Sync
+            self._fb_seen.clear()
+            self._sync_tick_ns = t_next_ns  # the drives sample (measure) at this tick
+            self._sync_published = False
+        elif self._act_pending and (cid & ~NODE_MASK) in REF_BASES and submit_ns >= self._act_pending[0][0]:
+            done = [e for e in self._act_pending if e[0] <= submit_ns]  # feedback the host had when it sent
+            self.meas_to_act_ns.append(t_next_ns - done[-1][1])  # measurement tick -> first tick using it
+            del self._act_pending[:len(done)]
+        return True
 
     _names: dict[int, str] = {}
 
@@ -368,26 +478,102 @@ class Simulator:
     # ---- host cycle -------------------------------------------------------------------------------
     def _host_cycle(self) -> None:
         t_ns = self.step_index * self.dt_ns
+        self._publish(t_ns)
+        if self.host_step is not None:
+            self.host_step()  # a host run in this thread (harness host="inline")
+        if self._fb_order:
+            batch = self._collect_lockstep(head_only=True)
+            if any(m.arbitration_id == 0 for m in batch):
+                self._fb_wait = True
+                self._fb_sync_delivered = False
+                if self.cbus:
+                    self.bus._b.sync_delivered = 0
+                self._fb_seen.clear()
+                self._fb_deadline_step = self.step_index + self._fb_deadline_steps
+        elif self.opt.time_mode is TimeMode.LOCKSTEP:
+            batch = self._collect_lockstep()
+        else:
+            batch = self._collect_realtime(t_ns)
+        self.host_cycles += 1
+        self._submit_host(batch, t_ns)
+
+    def _publish(self, t_ns: int) -> None:
+        if self.cbus:
+            self._drain()
         if self._to_host:
             self.link.publish(self._to_host)
             self.host_frames_to_host += len(self._to_host)
             self._to_host = []
-        if self.host_step is not None:
-            self.host_step()  # a host run in this thread (harness host="inline")
-        batch = self._collect_lockstep() if self.opt.time_mode is TimeMode.LOCKSTEP else self._collect_realtime(t_ns)
-        self.host_cycles += 1
+        if not self._sync_published and self._fb_complete():
+            self._sync_published = True
+            self._act_pending.append((t_ns, self._sync_tick_ns))
+
+    def _fb_complete(self) -> bool:
+        if self.cbus:
+            b = self.bus._b
+            return bool(b.sync_delivered) and b.fb_seen >= self._fb_need
+        return self._fb_sync_delivered and len(self._fb_seen) >= self._fb_need
+
+    def _refs_phase(self) -> None:
+        """FEEDBACK order: hand the host what reached it, wait for its references, put them on the bus now."""
+        self._fb_wait = False
+        t_ns = self.step_index * self.dt_ns
+        self.refs_phases += 1
+        if not self._fb_complete():
+            self.refs_phase_deadline += 1
+        self.refs_delay_ns.append(t_ns - (self._fb_deadline_step - self._fb_deadline_steps) * self.dt_ns)
+        self._publish(t_ns)
+        if self.host_refs_step is not None:
+            self.host_refs_step()
+        self._submit_host(self._collect_refs(), t_ns)
+
+    def _collect_refs(self) -> list[can.Message]:
+        """The references of the groups the host referenced before (none expected: nothing is waited for;
+        what the host sends then goes with its next Sync). A Sync ends the phase (kept for the next cycle)."""
+        expected = self._expected_groups
+        batch: list[can.Message] = []
+        if not expected or self.host_absent:
+            return batch
+        groups: set[int] = set()
+        self._expected_groups = set()  # relearned below: a host that stops referencing is not waited for
+        deadline = time.monotonic() + self.opt.host_timeout_s
+        while not expected <= groups:
+            if self._carry:
+                msg = self._carry.pop(0)
+            else:
+                msg = self.link.receive(max(0.0, deadline - time.monotonic()))
+            if msg is None:
+                self.host_timeouts.append(self.host_cycles - 1)
+                break
+            cid = msg.arbitration_id
+            if cid == 0:
+                self._carry.insert(0, msg)
+                break
+            if (cid & ~NODE_MASK) in REF_BASES:
+                groups.add(cid & NODE_MASK)
+            batch.append(msg)
+        self._expected_groups = groups
+        return batch
+
+    def _submit_host(self, batch: list[can.Message], t_ns: int) -> None:
         silent = bool(self.faults.faults) and bool(self.faults.active("host_silent", t_ns * 1e-9))
         for msg in batch:
             self.host_frames_in += 1
             if silent:
                 self.host_frames_dropped_silent += 1
                 continue
+            if self.cbus:  # the C bus copies the bytes
+                fd = bool(msg.is_fd) and self.bus._fd
+                self.bus.submit_raw(self.host_node, msg.arbitration_id, bytes(msg.data),
+                                    (1 if fd else 0) | (2 if msg.bitrate_switch else 0), t_ns)
+                continue
             m = can.Message(arbitration_id=msg.arbitration_id, data=bytes(msg.data), is_extended_id=False,
                             is_fd=bool(msg.is_fd) and self.bus._fd, bitrate_switch=bool(msg.bitrate_switch),
                             timestamp=t_ns * 1e-9)
             self.bus.submit(self.host_node, m, t_ns)
 
-    def _collect_lockstep(self) -> list[can.Message]:
+    def _collect_lockstep(self, head_only: bool = False) -> list[can.Message]:
+        """BATCH: Sync plus the expected references; ``head_only`` (FEEDBACK): up to and with the Sync."""
         batch: list[can.Message] = []
         sync_seen = False
         groups: set[int] = set()  # groups referenced after this batch's Sync
@@ -397,7 +583,7 @@ class Simulator:
         wait_s = 0.0 if self.host_absent else self.opt.host_timeout_s
         deadline = time.monotonic() + wait_s
         while True:
-            if sync_seen and expected <= groups:
+            if sync_seen and (head_only or expected <= groups):
                 break
             if self._carry:
                 msg = self._carry.pop(0)
@@ -422,7 +608,10 @@ class Simulator:
                 if sync_seen:
                     groups.add(cid & NODE_MASK)
             batch.append(msg)
-        self._expected_groups = learned
+        if head_only:
+            self._expected_groups = learned | (self._expected_groups if not learned else set())
+        else:
+            self._expected_groups = learned
         return batch
 
     def _collect_realtime(self, t_ns: int) -> list[can.Message]:
@@ -514,10 +703,15 @@ class Simulator:
             "host_timeouts": len(self.host_timeouts),
             "host_timeout_cycles": self.host_timeouts[:50],
             "host_absent_cycles": self.host_absent_cycles,
+            "cycle_order": self.opt.cycle_order.value if self.opt.time_mode is TimeMode.LOCKSTEP else None,
+            "refs_phases": self.refs_phases,
+            "refs_phases_at_deadline": self.refs_phase_deadline,
+            "meas_to_act_us": _stats_us(self.meas_to_act_ns),
             "host_frames_in": self.host_frames_in,
             "host_frames_dropped_host_silent": self.host_frames_dropped_silent,
             "frames_to_host": self.host_frames_to_host,
-            "drive_frame_rejects": self.drive_rejects,
+            "drive_frame_rejects": self.drive_rejects + (self.bus.drive_rejects if self.cbus else 0),
+            "bus_model": "c" if self.cbus else "python",
             "frames_injected": self.frames_injected,
             "bus": {"mode": self.rig.bus.mode.value, "nominal_bps": self.rig.bus.nominal_bps,
                     "data_bps": self.rig.bus.data_bps, "stuffing": self.rig.bus.stuffing.value,
@@ -539,6 +733,14 @@ class Simulator:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(s, indent=2, default=_json_default) + "\n")
         return s
+
+
+def _stats_us(v: list[int]) -> dict[str, float] | None:
+    if not v:
+        return None
+    a = np.array(v) * 1e-3
+    return {"n": int(a.size), "min": float(a.min()), "mean": float(a.mean()), "p50": float(np.percentile(a, 50)),
+            "max": float(a.max())}
 
 
 def _json_default(o: Any) -> Any:

@@ -5,11 +5,14 @@
    CAN-FD bus; against bare pybullet stepping of the same model in the same process (same URDF, same
    physics settings, the HIL run's joint torques replayed every step: setJointMotorControlArray +
    stepSimulation). Each is run twice, the faster run counts (other processes share the machine).
-   Targets (issue 4): >= 1.5x real time, <= 25 % overhead over bare pybullet.
+   Targets (issue 4): >= 1.5x real time, <= 25 % overhead over bare pybullet. Both walls are the stepping
+   loops (setup and teardown printed apart).
 2. Where the time of one step goes (a separate, instrumented 1 s run).
 3. Host-to-drive latency on the emulated bus, 10 joints at 1 kHz, CAN FD 1/5 Mbit/s and classic 1 Mbit/s
    (same rig; classic uses AccRefC8 groups of 3 and FbMotion + FbTorque): frame submit -> end of frame
    (bus), and -> the drive tick that takes it.
+
+4. Measurement-to-actuation delay in the two lockstep cycle orders (sim.CycleOrder BATCH and FEEDBACK).
 
     .venv/bin/python tests/bench/bench_sim.py [--quick]
 """
@@ -25,16 +28,11 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from acceldrive.sim import bus as bus_mod
-from acceldrive.sim import drives as drives_mod
-from acceldrive.sim import encoder as enc_mod
 from acceldrive.sim import minihost as mh_mod
-from acceldrive.sim import motor as motor_mod
 from acceldrive.sim import sim as sim_mod
-from acceldrive.sim import world as world_mod
 from acceldrive.sim.harness import run_rig
 from acceldrive.sim.rig import RIGS_DIR, load_rig
-from acceldrive.sim.sim import SimOptions
+from acceldrive.sim.sim import CycleOrder, SimOptions
 from acceldrive.sim.world import PhysicsWorld
 
 
@@ -76,6 +74,19 @@ def bare_run(rig, tau_1khz: np.ndarray, duration_s: float) -> tuple[float, float
         p.disconnect(c)
 
 
+def delay_table(rig, duration_s: float) -> list[str]:
+    out = [f"  {'cycle order':<12}{'n':>7}{'min us':>9}{'p50 us':>9}{'mean us':>9}{'max us':>9}"
+           f"{'refs at deadline':>18}{'missing fb':>12}"]
+    for order in (CycleOrder.BATCH, CycleOrder.FEEDBACK):
+        res = run_rig(rig, stand_law(rig), duration_s,
+                      options=SimOptions(trace=False, trace_drives=False, progress=False, cycle_order=order))
+        s = res.summary
+        d = s["meas_to_act_us"]
+        out.append(f"  {order.value:<12}{d['n']:>7}{d['min']:>9.1f}{d['p50']:>9.1f}{d['mean']:>9.1f}{d['max']:>9.1f}"
+                   f"{s['refs_phases_at_deadline']:>18}{s['host']['missing_feedback_cycles']:>12}")
+    return out
+
+
 def breakdown(rig, duration_s: float) -> list[tuple[str, float]]:
     acc: dict[str, float] = {}
     patched = []
@@ -91,19 +102,16 @@ def breakdown(rig, duration_s: float) -> list[tuple[str, float]]:
         setattr(cls, name, w)
         patched.append((cls, name, orig))
 
-    for cls, name, label in [(world_mod.PhysicsWorld, "step", "pybullet stepSimulation"),
-                             (world_mod.PhysicsWorld, "joint_state", "pybullet getJointStates"),
-                             (world_mod.PhysicsWorld, "apply_torques", "pybullet setJointMotorControlArray"),
-                             (enc_mod.EncoderBank, "counts", "encoder model"),
-                             (motor_mod.MotorBank, "torque", "amplifier/motor model"),
-                             (drives_mod.DriveEmulation, "step", "drive core tick (10 drives, 1 C call)"),
-                             (drives_mod.DriveEmulation, "pop_tx", "drive frames out"),
-                             (drives_mod.DriveEmulation, "rx_all", "drive frames in"),
-                             (bus_mod.CanBusModel, "advance", "bus model (arbitration, bit timing)"),
-                             (sim_mod.Simulator, "_deliver", "delivery, recording"),
-                             (mh_mod.MiniHost, "inline_cycle", "host cycle (decode 10 FbFd, PD, encode)"),
-                             (sim_mod.Simulator, "_step", "== whole physics step"),
-                             (sim_mod.Simulator, "_host_cycle", "== whole host-cycle work")]:
+    for cls, name, label in [(sim_mod, "_stepSimulation", "pybullet stepSimulation"),
+                             (sim_mod, "_getJointStates", "pybullet getJointStates"),
+                             (sim_mod, "_setJointMotorControlArray", "pybullet setJointMotorControlArray"),
+                             (sim_mod.Simulator, "_step_c", "== whole physics step"),
+                             (sim_mod.Simulator, "_drain", "delivered frames: log, latency, to host (C bus)"),
+                             (sim_mod.Simulator, "_record", "trace record (per host cycle)"),
+                             (mh_mod.MiniHost, "inline_cycle", "host: Sync (+ refs in BATCH order)"),
+                             (mh_mod.MiniHost, "inline_refs", "host: decode 10 FbFd, PD, encode refs"),
+                             (sim_mod.Simulator, "_host_cycle", "== host-cycle start (publish, Sync)"),
+                             (sim_mod.Simulator, "_refs_phase", "== references phase (publish, refs)")]:
         wrap(cls, name, label)
     try:
         wall, res = hil_run(rig, duration_s, trace=False)
@@ -111,6 +119,9 @@ def breakdown(rig, duration_s: float) -> list[tuple[str, float]]:
         for cls, name, orig in patched:
             setattr(cls, name, orig)
     steps = res.summary["steps"]
+    py = sum(acc.get(k, 0.0) for k in ("pybullet stepSimulation", "pybullet getJointStates",
+                                       "pybullet setJointMotorControlArray"))
+    acc["physics step minus pybullet (one C call: encoder, 10 drives, bus; glue)"] = acc["== whole physics step"] - py
     rows = sorted(((k, v / steps * 1e6) for k, v in acc.items()), key=lambda kv: -kv[1])
     rows.append(("wall per step (instrumented)", wall / steps * 1e6))
     return rows
@@ -151,10 +162,11 @@ def main() -> int:
     reps = 1 if args.quick else 2
     rig = load_rig("biped3d")
     print(f"bench-sim: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
-    hil_walls, bare_walls, res = [], [], None
+    hil_walls, bare_walls, setup_walls, res = [], [], [], None
     for _ in range(reps):
         w, res = hil_run(rig, dur)
-        hil_walls.append(w)
+        hil_walls.append(res.summary["wall_s"])  # the stepping loop, as the bare run's wall
+        setup_walls.append(w - res.summary["wall_s"])
         tau = res.trace["tau_joint_Nm"]
         bw, drop = bare_run(rig, tau, dur)
         bare_walls.append(bw)
@@ -166,7 +178,8 @@ def main() -> int:
     print(f"   {'bare pybullet (same model, torques replayed)':<44}{bare:>9.2f}{dur / bare:>13.2f}")
     print(f"   overhead over bare pybullet: {100 * (hil / bare - 1):.0f} %  (target <= 25 %); "
           f"real-time factor {dur / hil:.2f} (target >= 1.5)")
-    print(f"   all walls: HIL {[round(x, 2) for x in hil_walls]}, bare {[round(x, 2) for x in bare_walls]}; "
+    print(f"   all walls: HIL {[round(x, 2) for x in hil_walls]}, bare {[round(x, 2) for x in bare_walls]} "
+          f"(stepping loops; HIL setup + teardown besides: {[round(x, 2) for x in setup_walls]} s); "
           f"trunk height change over the HIL run {1000 * (z[-1] - z[0]):+.1f} mm, "
           f"missing-feedback cycles {res.summary['host']['missing_feedback_cycles']}")
     print("\n2. time per physics step (instrumented 1 s run; each wrapper adds ~0.3 us)")
@@ -176,6 +189,10 @@ def main() -> int:
     for line in latency_table("CAN FD 1 Mbit/s nominal, 5 Mbit/s data", rig, 2.0 if not args.quick else 0.5):
         print("   " + line)
     for line in latency_table("classic CAN 1 Mbit/s", classic_rig("biped3d"), 2.0 if not args.quick else 0.5):
+        print("   " + line)
+    print("\n4. measurement-to-actuation delay, 10 joints FD (drive tick that takes Sync k -> first drive tick that"
+          "\n   takes a reference the host sent after Sync k's complete feedback reached it), 1 s standing each")
+    for line in delay_table(rig, 1.0 if not args.quick else 0.3):
         print("   " + line)
     print(f"\nbench-sim: load average {os.getloadavg()[0]:.2f} at end")
     return 0

@@ -1,5 +1,7 @@
 /* test_dob.c: fluctuant-time LPF (eq. 5.41), disturbance and reaction torque
  * observers (eq. 5.5, Fig. 5-19), acceleration control with the clamp. */
+#include <inttypes.h>
+
 #include "ad_test.h"
 #include "dob.h"
 #include "lpf.h"
@@ -136,7 +138,7 @@ static void test_window_pairing(void)
         }
     }
     if (worst > 2e-3f) {
-        printf("pairing: worst %.5f N.m at sample %u\n", (double)worst, worst_i);
+        printf("pairing: worst %.5f N.m at sample %" PRIu32 "\n", (double)worst, worst_i);
     }
     AD_CHECK_NEAR(worst, 0.0f, 2e-3f);
 }

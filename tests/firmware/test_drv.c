@@ -487,6 +487,39 @@ static void test_lost_references(void)
     AD_CHECK_EQ_INT(hb.cnt_seq_err, 3);
 }
 
+/* The build's capacity (VEL_RING_LEN, a size parameter: 1024 on the host, 256
+ * in the STM32G4 images, where this test also runs under QEMU): windows up to it
+ * are taken and work, one more is refused with OutOfRange and changes nothing. */
+static void test_capacity(void)
+{
+    boot();
+    tick(1);
+    uint32_t v = 0u;
+    AD_CHECK_EQ_INT(param(AD_PR_OP_SET, AD_PARAM_VEL_METHOD, AD_PTYPE_U32, 0u, NULL), AD_PS_RESULT_OK); /* M */
+    AD_CHECK_EQ_INT(param(AD_PR_OP_SET, AD_PARAM_VEL_WINDOW_SAMPLES, AD_PTYPE_U32, VEL_RING_LEN, NULL),
+                    AD_PS_RESULT_OK);
+    AD_CHECK_EQ_INT(param(AD_PR_OP_SET, AD_PARAM_VEL_WINDOW_SAMPLES, AD_PTYPE_U32, VEL_RING_LEN + 1u, NULL),
+                    AD_PS_RESULT_OUT_OF_RANGE);
+    AD_CHECK_EQ_INT(param(AD_PR_OP_GET, AD_PARAM_VEL_WINDOW_SAMPLES, AD_PTYPE_U32, 0u, &v), AD_PS_RESULT_OK);
+    AD_CHECK_EQ_INT(v, VEL_RING_LEN);
+    AD_CHECK_EQ_INT(drv_config(&drv)->vel.ring_n, VEL_RING_LEN);
+    AD_CHECK_EQ_INT(param(AD_PR_OP_SET, AD_PARAM_VEL_S_MIN_WINDOW_SAMPLES, AD_PTYPE_U32, VEL_RING_LEN, NULL),
+                    AD_PS_RESULT_OK);
+    AD_CHECK_EQ_INT(param(AD_PR_OP_SET, AD_PARAM_VEL_S_MIN_WINDOW_SAMPLES, AD_PTYPE_U32, VEL_RING_LEN + 1u, NULL),
+                    AD_PS_RESULT_OUT_OF_RANGE);
+    AD_CHECK_EQ_INT(param(AD_PR_OP_GET, AD_PARAM_VEL_S_MIN_WINDOW_SAMPLES, AD_PTYPE_U32, 0u, &v), AD_PS_RESULT_OK);
+    AD_CHECK_EQ_INT(v, VEL_RING_LEN);
+    AD_CHECK_EQ_INT(drv_config(&drv)->vel.s_min_window, VEL_RING_LEN);
+    /* M method over the whole ring: 2 counts per tick read as 2 w_u once it is full */
+    for (uint32_t i = 0u; i < VEL_RING_LEN + 10u; i++) {
+        port.enc16 = (uint16_t)(port.enc16 + 2u);
+        tick(1);
+    }
+    const vel_config_t *vc = &drv_config(&drv)->vel;
+    AD_CHECK_EQ_INT(drv.vel.window, VEL_RING_LEN);
+    AD_CHECK_NEAR(drv.vel.vel_rad_s, 2.0f * vc->unit_vel_rad_s, 1e-3f);
+}
+
 AD_TEST_MAIN(test_boot_and_enable(), test_reference_to_current(), test_reference_rejection(), test_watchdog(),
              test_current_clamp(), test_multirate_hold(), test_params(), test_malformed(),
-             test_multirate_observer(), test_lost_references())
+             test_multirate_observer(), test_lost_references(), test_capacity())

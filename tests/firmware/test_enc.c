@@ -105,6 +105,35 @@ static void test_index(void)
     AD_CHECK_EQ_INT(st.index_errors, 1);
 }
 
+/* Index check far from the reference (beyond 2^32 counts, both signs, up to
+ * the largest counts_per_rev): the 32-bit modulo agrees with the tolerance rule. */
+static void test_index_far(void)
+{
+    static const uint32_t cprs[] = {4u, 2000u, 8191u, 16777216u};
+    static const int64_t revs[] = {1, -1, 1048576, -1048577, 4000000000LL, -4000000001LL};
+    for (unsigned c = 0u; c < sizeof cprs / sizeof cprs[0]; c++) {
+        enc_config_t cfg = {.counts_per_rev = cprs[c], .gear_ratio = 1.0f, .index_tolerance_counts = 1u};
+        AD_CHECK_EQ_INT(enc_configure(&cfg), 0);
+        for (unsigned k = 0u; k < sizeof revs / sizeof revs[0]; k++) {
+            for (int e = -2; e <= 2; e++) {
+                if (cprs[c] == 4u && (e == 2 || e == -2)) {
+                    continue; /* half a revolution: either side */
+                }
+                enc_state_t st;
+                enc_reset(&st, 0u);
+                st.index_seen = true;
+                st.index_pos_counts = -123456789;
+                st.pos_counts = st.index_pos_counts + revs[k] * (int64_t)cprs[c] + e;
+                bool ok = enc_index(&cfg, &st, 0u);
+                AD_CHECK(ok == (e >= -1 && e <= 1));
+                AD_CHECK_EQ_INT(st.index_errors, ok ? 0 : 1);
+            }
+        }
+    }
+    enc_config_t big = {.counts_per_rev = ENC_MAX_COUNTS_PER_REV + 1u, .gear_ratio = 1.0f};
+    AD_CHECK_EQ_INT(enc_configure(&big), -1);
+}
+
 static void test_radians(void)
 {
     enc_config_t cfg = {.counts_per_rev = 2000u, .gear_ratio = 10.0f, .index_tolerance_counts = 0u};
@@ -128,4 +157,4 @@ static void test_radians(void)
 }
 
 AD_TEST_MAIN(test_extension_wraps(), test_extension_random(), test_quadrature(),
-             test_index(), test_radians())
+             test_index(), test_index_far(), test_radians())

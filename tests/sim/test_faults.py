@@ -79,7 +79,9 @@ def test_host_silent_fault_drops_the_hosts_frames_on_the_bus():
     t = res.trace["t_s"]
     assert np.all(st[(t > 0.1) & (t < 0.2)] == 2)  # Enabled before
     assert np.any(st[(t > 0.2) & (t < 0.3)] == 4)  # SafeStop: the watchdog saw no reference
-    assert res.summary["host_frames_dropped_host_silent"] == 200  # Sync + reference, 100 cycles
+    # Sync + reference, 100 cycles; in the FEEDBACK cycle order a cycle's reference goes on the bus after its
+    # Sync's feedback, so the window's end (its rounding to the bus time) may cut the last pair: 199 or 200
+    assert res.summary["host_frames_dropped_host_silent"] in (199, 200)
     assert res.summary["host_timeouts"] == 0
 
 

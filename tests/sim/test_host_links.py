@@ -82,7 +82,8 @@ UDP_SCRIPT = textwrap.dedent("""
     host_bus = can.Bus(interface="udp_multicast", channel="239.74.163.2", port=43117, fd=True)
     c = p.connect(p.DIRECT)
     sim = Simulator(rig, c, link, SimOptions(trace=False))
-    host = MiniHost(host_bus, host_joints(rig), 1e-3, True, lambda t, fb: [10.0], filter_own=True)
+    host = MiniHost(host_bus, host_joints(rig), 1e-3, True, lambda t, fb: [10.0], filter_own=True,
+                    refs_after_feedback=True)
     th = host.start_thread(200)
     s = sim.run(0.2)
     th.join(10)
@@ -113,7 +114,9 @@ def test_udp_multicast_link_inside_a_private_network_namespace():
     res = json.loads(r.stdout.strip().splitlines()[-1])
     assert res["timeouts"] == 0
     assert res["ref_ok"] > 190
-    assert res["echoes"] == res["published"] > 190  # every frame the simulator sent came back to it, dropped
+    # every frame the simulator sent came back to it and was dropped; the echo of the last hand-over (the
+    # references phase may fall on the run's last step) can still be in flight when the link closes
+    assert res["published"] - 1 <= res["echoes"] <= res["published"] and res["published"] > 190
     assert res["vel"] == pytest.approx(2.0, abs=0.5)  # 10 rad/s^2 for 0.2 s
 
 

@@ -26,13 +26,16 @@ $(G4_QEMU_DIR)/$(1): $(G4_QEMU_DIR)/$(1).elf $(G4_TESTS)/qemu/run_qemu.sh
 G4_QEMU_BINS += $(G4_QEMU_DIR)/$(1)
 endef
 G4_QEMU_BINS :=
-# The core's tests print uint32_t with %u (unsigned long on arm-none-eabi, same
-# 32 bits): reported as warnings here, not errors, until the tests use PRIu32.
-G4_QEMU_CORE_TEST_FLAGS := -Wno-error=format
+# The core's tests print uint32_t with PRIu32 (unsigned long on arm-none-eabi):
+# they build with the same -Werror flags as on the host.
 G4_PROTO_OTHER := $(filter-out protocol/generated/acceldrive_v1.c,$(PROTO_C_SRC))
 $(foreach t,$(FW_CORE_TEST_SRCS),$(eval $(call G4_QEMU_TEST,$(basename $(notdir $(t))),\
-  $(t) $(FW_TEST_SUPPORT_SRCS) $(FW_CORE_SRCS) $(G4_PROTO_OTHER),$(FW_CORE_INC) -Itests/firmware $(G4_QEMU_CORE_TEST_FLAGS),\
+  $(t) $(FW_TEST_SUPPORT_SRCS) $(FW_CORE_SRCS) $(G4_PROTO_OTHER),$(FW_CORE_INC) -Itests/firmware,\
   $(FW_CORE_HDRS) $(FW_TEST_HDRS))))
+# The drive at the images' core sizes (G4_CORE_SIZES, stm32g4.mk): parameter
+# capacity answered with OutOfRange above VEL_RING_LEN, the rest unchanged.
+$(eval $(call G4_QEMU_TEST,test_drv_g4sizes,tests/firmware/test_drv.c $(FW_TEST_SUPPORT_SRCS) $(FW_CORE_SRCS) \
+  $(G4_PROTO_OTHER),$(FW_CORE_INC) -Itests/firmware $(G4_CORE_SIZES),$(FW_CORE_HDRS) $(FW_TEST_HDRS)))
 $(eval $(call G4_QEMU_TEST,test_protocol,tests/protocol/test_protocol.c $(G4_PROTO_OTHER),\
   -I$(BUILD)/tests,$(BUILD)/tests/v1_vectors.h protocol/c/ad_protocol.h))
 $(eval $(call G4_QEMU_TEST,test_bl_core,$(G4_TESTS)/test_bl_core.c $(BL_DIR)/bl_core.c,-I$(BL_DIR),\
@@ -50,7 +53,7 @@ G4_BENCH_SRCS := tests/bench/bench_stm32g4_tick.c $(FW_TEST_SUPPORT_SRCS) $(FW_C
 $(G4_QEMU_DIR)/bench_stm32g4_tick.elf: $(G4_BENCH_SRCS) $(FW_CORE_HDRS) $(G4_QEMU_SUPPORT) $(G4_QEMU_LD) \
     $(G4_BUILD)/acceldrive_v1.o
 	@mkdir -p $(dir $@)
-	$(ARM_CC) $(ARM_CFLAGS) $(G4_QEMU_CORE_TEST_FLAGS) $(FW_CORE_INC) -Itests/c -Itests/firmware $(G4_BENCH_SRCS) \
+	$(ARM_CC) $(ARM_CFLAGS) $(G4_CORE_SIZES) $(FW_CORE_INC) -Itests/c -Itests/firmware $(G4_BENCH_SRCS) \
 	  $(G4_QEMU_SUPPORT) $(G4_BUILD)/acceldrive_v1.o $(ARM_TEST_LDFLAGS) -lm -o $@
 $(BUILD)/bench/bench_stm32g4_tick: $(G4_BENCH_SRCS) $(FW_CORE_HDRS) $(FW_BUILD)/acceldrive_v1.o
 	@mkdir -p $(dir $@)

@@ -2,8 +2,9 @@
 """Flash and RAM of the STM32G4 images against their budgets.
 
 Flash = the .bin image (vector table, header, code, constants, .data
-initialisers, alignment); RAM = .data + .bss + the 2 KiB stack reserve the
-linker keeps (.stack). Targets from the issue: application <= 32 KiB flash
+initialisers, alignment); RAM = .data + .bss + the stack reserve the
+linker keeps (.stack: 1.5 KiB for the application, sized by stack_report.py;
+2 KiB for the bootloader). Targets from the issue: application <= 32 KiB flash
 and 8 KiB RAM, bootloader <= 8 KiB flash. The hard limits (the memory
 regions, and the bootloader's 8 KiB) are linker assertions; this report marks
 a missed target with OVER and exits non-zero on it only with --strict.

@@ -33,6 +33,16 @@ ARM_CFLAGS := $(CSTD) -Os -g $(CWARN) $(ARM_ARCH) -ffunction-sections -fdata-sec
 ARM_LDFLAGS := $(ARM_ARCH) -nostartfiles --specs=nano.specs -Wl,--gc-sections -Wl,--fatal-warnings \
   -Wl,--no-warn-rwx-segments
 
+# The core's size parameters for the images (firmware/core/vel.h, dob.h): an
+# M window / compulsory interval / S minimum window of at most 256 samples
+# (25.6 ms at 10 kHz; the drive refuses larger vel_window_samples and
+# vel_s_min_window_samples with OutOfRange) and 512 samples of observer
+# history: drv_t 5.4 kB instead of 9 kB, so the application fits 8 KiB of RAM.
+G4_CORE_SIZES := -DVEL_RING_LEN=256u -DDOB_HIST_LEN=512u
+# The application's stack reserve: the call graph's worst case (stack_report.py,
+# main + SysTick + FAST + fault nested, with exception frames) is 1.2 kB; the
+# report fails the build when the reserve is below 1.2x of it.
+G4_APP_STACK := 1536
 G4_INC := -I$(G4_DIR) -I$(BL_DIR) $(PROTO_C_INC)
 G4_COMMON_SRCS := $(G4_DIR)/startup.c $(G4_DIR)/g4_system.c $(G4_DIR)/g4_flash.c $(G4_DIR)/g4_can_timing.c \
   $(G4_DIR)/g4_fdcan.c $(BL_DIR)/bl_core.c
@@ -46,15 +56,16 @@ G4_LDS := $(wildcard $(G4_DIR)/ld/*.ld) $(G4_DIR)/stm32g4.mk
 # The generated pack/unpack (cantools) has its own warning flags (protocol.mk).
 $(G4_BUILD)/acceldrive_v1.o: protocol/generated/acceldrive_v1.c protocol/generated/acceldrive_v1.h
 	@mkdir -p $(dir $@)
-	$(ARM_CC) $(ARM_CFLAGS) $(PROTO_GEN_CFLAGS) $(PROTO_C_INC) -c $< -o $@
+	$(ARM_CC) $(ARM_CFLAGS) $(PROTO_GEN_CFLAGS) $(PROTO_C_INC) -fcallgraph-info=su -c $< -o $@
 
 # $(1) = chip. Application: raw link, header fill (size + CRC), ELF patched with
 # the same header, then .bin/.hex from the patched ELF (checked equal).
 define G4_IMAGE_RULES
 $(G4_BUILD)/$(1)/acceldrive_app_raw.elf: $(G4_APP_SRCS) $(G4_HDRS) $(G4_LDS) $(G4_BUILD)/acceldrive_v1.o
-	@mkdir -p $$(dir $$@)
+	@mkdir -p $$(dir $$@) $(G4_BUILD)/$(1)/ci
 	@echo "  CC+LD  $$@"
-	@$(ARM_CC) $(ARM_CFLAGS) $(G4_DEF_$(1)) -DAD_HW_TYPE=$(G4_HW_$(1)) $(G4_INC) $(FW_CORE_INC) \
+	@$(ARM_CC) $(ARM_CFLAGS) $(G4_CORE_SIZES) $(G4_DEF_$(1)) -DAD_HW_TYPE=$(G4_HW_$(1)) $(G4_INC) $(FW_CORE_INC) \
+	  -fcallgraph-info=su -dumpdir $(G4_BUILD)/$(1)/ci/ -Wl,--defsym=__stack_reserve=$(G4_APP_STACK) \
 	  $(G4_APP_SRCS) $(G4_BUILD)/acceldrive_v1.o $(ARM_LDFLAGS) -L$(G4_DIR)/ld -T stm32$(1)_app.ld \
 	  -Wl,-Map,$(G4_BUILD)/$(1)/acceldrive_app.map -lm -o $$@
 
@@ -88,6 +99,9 @@ stm32g4-no-double: $(G4_IMAGES)
 
 stm32g4-size: $(G4_IMAGES)
 	@python3 $(G4_DIR)/size_report.py $(ARM_PREFIX) $(G4_BUILD) $(G4_CHIPS)
+	@for c in $(G4_CHIPS); do echo "$$c app stack (call graph, stack_report.py):"; \
+	  python3 $(G4_DIR)/stack_report.py --strict $(G4_BUILD)/$$c/acceldrive_app.elf $(G4_BUILD)/$$c/ci $(G4_BUILD) \
+	  || exit 1; done
 
 stm32g4-firmware: $(G4_IMAGES) stm32g4-no-double stm32g4-size
 firmware: stm32g4-firmware

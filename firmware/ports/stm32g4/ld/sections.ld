@@ -54,11 +54,13 @@ SECTIONS
   } > RAM
 
   /* Stack reserve (counted in the RAM figure; the stack grows down from the
-   * top of RAM, this only makes the link fail if .data + .bss leave less). */
+   * top of RAM, this only makes the link fail if .data + .bss leave less).
+   * __stack_reserve from the command line (the application: sized from its
+   * call graph, stack_report.py), else 2 KiB. */
   .stack (NOLOAD) :
   {
     . = ALIGN(8);
-    . = . + 2K;
+    . = . + (DEFINED(__stack_reserve) ? __stack_reserve : 2K);
   } > RAM
 
   .mailbox (NOLOAD) :
