@@ -190,6 +190,8 @@ int drv_init(drv_t *d, ad_port_ctx_t *port)
     }
     memcpy(d->values, v, sizeof d->values);
     d->cfg_active = 0u;
+    d->fast_cfg = &d->cfg_buf[0];
+    d->fast_self = d;
     d->node_id = (uint8_t)pv_u(v, AD_PARAM_NODE_ID);
     d->storage_fault = !ok;
     d->faults = ok ? 0u : AD_FLT_PARAM_STORAGE;
@@ -246,14 +248,23 @@ static void drv_fast_command(drv_t *d, uint8_t cmd)
 
 float drv_fast_step(drv_t *d, uint16_t hw16)
 {
-    if (d->cfg_gen != d->fast_cfg_gen) {
-        d->fast_cfg_gen = d->cfg_gen;
-        if (d->cfg_reset_gen == d->fast_cfg_gen) {
-            vel_reset(&d->vel);
-            dob_reset(&d->dob);
+    /* The configuration in use, kept as a pointer (one load for every field
+     * below). MAIN stores cfg_active before cfg_gen and only writes the spare
+     * buffer; FAST preempts MAIN, so renewing the pointer here when the
+     * generation changed is enough. A drv_t copied as bytes (test harnesses)
+     * points into the original: fast_self catches that. */
+    if (d->cfg_gen != d->fast_cfg_gen || d->fast_self != d) {
+        if (d->cfg_gen != d->fast_cfg_gen) {
+            d->fast_cfg_gen = d->cfg_gen;
+            if (d->cfg_reset_gen == d->fast_cfg_gen) {
+                vel_reset(&d->vel);
+                dob_reset(&d->dob);
+            }
         }
+        d->fast_self = d;
+        d->fast_cfg = &d->cfg_buf[d->cfg_active];
     }
-    const drv_config_t *c = &d->cfg_buf[d->cfg_active];
+    const drv_config_t *c = d->fast_cfg;
     if (!d->enc_primed) {
         d->enc_primed = true;
         d->enc.last_hw16 = hw16;

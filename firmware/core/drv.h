@@ -31,7 +31,8 @@
  *   thousand instructions in that one tick; the drive is idle then).
  * Context rules: FAST owns the state machine and all estimator state; MAIN
  *   (frames, parameters) hands it requests through single-writer fields
- *   (sequence counters and a double-buffered configuration), so a port needs no
+ *   (sequence counters and a double-buffered configuration; FAST keeps a pointer
+ *   to the buffer in use, renewed when the generation changes), so a port needs no
  *   interrupt locking on a single-core MCU.
  */
 #ifndef AD_DRV_H
@@ -53,7 +54,7 @@
 #define DRV_IDENTITY_PERIOD_US 1000000u /* 1 Hz */
 #define DRV_INDEX_TOLERANCE_COUNTS 2u
 
-typedef struct {
+typedef struct drv_config_s {
     enc_config_t enc;
     vel_config_t vel;
     dob_config_t dob;
@@ -78,6 +79,8 @@ typedef struct drv {
     volatile uint32_t cfg_gen;      /* MAIN: incremented on every swap */
     volatile uint32_t cfg_reset_gen;/* MAIN: cfg_gen of the last swap needing an estimator reset */
     uint32_t fast_cfg_gen;          /* FAST: last generation seen */
+    const struct drv_config_s *fast_cfg; /* FAST: &cfg_buf[cfg_active] as of fast_cfg_gen */
+    const struct drv *fast_self;    /* FAST: the drive fast_cfg was taken for (a copied drv_t renews it) */
     uint8_t node_id;                /* in use since boot (node_id takes effect at boot) */
 
     /* FAST-owned state (the estimators are at the end) */

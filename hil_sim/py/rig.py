@@ -372,7 +372,6 @@ def load_rig(name_or_path: str | Path, overrides: dict[str, dict[str, float]] | 
     joint_tables = top.items("joint")
     if not joint_tables:
         raise RigError(f"{file}: joint: at least one [[joint]] is required")
-    n = len(joint_tables)
     max_slots = 31 if fd else 3
     joints: list[JointConfig] = []
     for idx, jt in enumerate(joint_tables):

@@ -18,7 +18,7 @@ Assumptions beyond the tables (the seed does not give them):
   joint plus the reflected rotor (rig TOML) is the table's 0.00535 kg m^2 at the
   reducer output; horizontal plane (joint axis vertical), as in the seed.
 * linear robots: 0.08 m cubes of 2.0 kg, loads 0.06 m cubes of 0.5 kg (Table 4.2),
-  all on one rail along x.
+  all on one rail along x; linear4 travels +-1 m, linear4_long +-10 m (for 2 m/s).
 * 3-D biped: Table 2.1 masses and centre-of-gravity offsets; hip spacing 0.18 m,
   sole 0.24 m x 0.14 m, 0.12 m from ankle axis to sole (the table's foot
   "length"); link inertias of boxes/rods with the table's mass.
@@ -139,16 +139,29 @@ def bilateral(rotor_reflected_kgm2: float) -> str:
 LINEAR_X = (-0.28, -0.2, -0.12, 0.12, 0.2, 0.28)  # robot1 load1 robot2 robot3 load2 robot4
 
 
-def linear4() -> str:
-    parts = [link("rail", shapes=[box_shape((1.6, 0.04, 0.01), (0, 0, -0.06), collide=False)])]
+def linear4(name: str = "linear4", lower_m: float = -1.0, upper_m: float = 1.0, rail_len_m: float = 1.6, comment: str = "") -> str:
+    rail_mid = (upper_m + lower_m) / 2  # the rail is visual only (no collision)
+    parts = [link("rail", shapes=[box_shape((rail_len_m, 0.04, 0.01), (rail_mid, 0, -0.06), collide=False)])]
     names = ("robot_1", "load_1", "robot_2", "robot_3", "load_2", "robot_4")
-    for name, x in zip(names, LINEAR_X):
-        is_load = name.startswith("load")
+    for body, x in zip(names, LINEAR_X):
+        is_load = body.startswith("load")
         m, s = (0.5, 0.06) if is_load else (2.0, 0.08)  # Table 4.2
-        parts += [link(name, m, (0, 0, 0), box_inertia(m, s, s, s),
+        parts += [link(body, m, (0, 0, 0), box_inertia(m, s, s, s),
                        [box_shape((s, s, s), rgba="0.9 0.7 0.2 1" if is_load else "0.3 0.4 0.8 1")]),
-                  joint(f"{name}_joint", "prismatic", "rail", name, (x, 0, 0), (1, 0, 0), -1.0, 1.0)]
-    return robot("linear4", parts, "Four 1-D linear robots on a rail holding two loads, thesis Table 4.2.")
+                  joint(f"{body}_joint", "prismatic", "rail", body, (x, 0, 0), (1, 0, 0), lower_m, upper_m)]
+    return robot(name, parts, comment or "Four 1-D linear robots on a rail holding two loads, thesis Table 4.2.")
+
+
+# linear4_long: the same bodies (Table 4.2) with a long rail, for the 2.0 m/s runs of 4.5.2/4.5.3
+# (assumption: the seed gives no track length). A run-up to 1.9 m/s at 1 m/s^2 covers about 1.8 m
+# and 2.5 s at the limit 5 m more; +-10 m of travel leaves margin for longer runs in either direction.
+LINEAR4_LONG_TRAVEL_M = (-10.0, 10.0)
+
+
+def linear4_long() -> str:
+    lo, hi = LINEAR4_LONG_TRAVEL_M
+    return linear4("linear4_long", lo, hi, hi - lo + 2 * (LINEAR_X[-1] + 0.1),
+                   "Four 1-D linear robots with +-10 m of travel holding two loads, thesis Table 4.2 (2 m/s runs).")
 
 
 # Table 2.1 (3-D biped): mass kg, length m, COG from upper joint m
@@ -226,7 +239,7 @@ BILAT_ROTOR_REFLECTED_KGM2 = 3.0e-6 * 33 ** 2  # must match rigs/bilateral.toml 
 
 def all_rigs() -> dict[str, str]:
     return {"flywheel.urdf": flywheel(), "bilateral.urdf": bilateral(BILAT_ROTOR_REFLECTED_KGM2),
-            "linear4.urdf": linear4(), "biped3d.urdf": biped3d(), "biped2d.urdf": biped2d()}
+            "linear4.urdf": linear4(), "linear4_long.urdf": linear4_long(), "biped3d.urdf": biped3d(), "biped2d.urdf": biped2d()}
 
 
 def main(argv: list[str] | None = None) -> int:

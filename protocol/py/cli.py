@@ -11,7 +11,8 @@ from . import busload as bl
 from .vectors import check_vectors
 
 
-def _rate(text: str) -> float:
+def parse_bit_rate(text: str) -> float:
+    """argparse type for bit rates: '1M', '500k', '5000000', '1Mbit/s'."""
     t = text.strip().lower().replace("bit/s", "").replace("bps", "")
     mult = 1.0
     if t.endswith("m"):
@@ -93,8 +94,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                       description="Exact frame bit lengths with worst-case bit stuffing. Exits 1 when the "
                                   "load exceeds --max-load (default 100 %%: the frames do not fit the cycle).")
     b.add_argument("--bus", choices=("classic", "fd"), default="fd", help="bus kind (default fd)")
-    b.add_argument("--nominal", type=_rate, default=1e6, help="nominal (arbitration) bit rate, default 1M")
-    b.add_argument("--data", type=_rate, default=5e6, help="CAN-FD data bit rate, default 5M")
+    b.add_argument("--nominal", type=parse_bit_rate, default=1e6, help="nominal (arbitration) bit rate, default 1M")
+    b.add_argument("--data", type=parse_bit_rate, default=5e6, help="CAN-FD data bit rate, default 5M")
     b.add_argument("--joints", type=int, default=6, help="drives on the bus (default 6)")
     b.add_argument("--rate", type=float, default=1000.0, help="host cycle rate in Hz (default 1000)")
     b.add_argument("--heartbeat-hz", type=float, default=10.0, help="heartbeat rate per drive (default 10)")

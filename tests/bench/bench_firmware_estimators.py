@@ -213,7 +213,7 @@ def main() -> int:
           f"{', '.join(f'{r:.1f}' for r in rtp)} (target >= 10): {'met' if min(rt) >= 10 else 'NOT met'}")
     print(f"  upper limit against the true velocity for an estimator that reads the mean motion exactly "
           f"(the oscillation's sub-count velocity is its whole error): {', '.join(f'{r:.1f}' for r in ri)}")
-    print(f"  against the mean motion (the oscillation ignored, as 5.7.1 intends): "
+    print("  against the mean motion (the oscillation ignored, as 5.7.1 intends): "
           + ", ".join(f"{m:.4f}/{x:.4f} = {m / max(x, 1e-12):.0f}" for m, x in acc["osc_mean"])
           + f" (target >= 10): {'met' if min(rm) >= 10 else 'NOT met'}")
     return 0

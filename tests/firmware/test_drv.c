@@ -520,6 +520,22 @@ static void test_capacity(void)
     AD_CHECK_NEAR(drv.vel.vel_rad_s, 2.0f * vc->unit_vel_rad_s, 1e-3f);
 }
 
+/* A drv_t copied as bytes (the fuzz harnesses restore a pristine drive so)
+ * uses its own configuration from its first tick, not the original's. */
+static void test_copied_drive(void)
+{
+    static drv_t copy;
+    boot();
+    tick(2);
+    memcpy(&copy, &drv, sizeof copy);
+    AD_CHECK(copy.fast_cfg == &drv.cfg_buf[drv.cfg_active]); /* stale until the copy ticks */
+    (void)drv_fast_step(&copy, port.enc16);
+    AD_CHECK(copy.fast_cfg == &copy.cfg_buf[copy.cfg_active]);
+    AD_CHECK(copy.fast_self == &copy);
+    AD_CHECK_EQ_INT(copy.state, AD_DRIVE_STATE_IDLE);
+}
+
 AD_TEST_MAIN(test_boot_and_enable(), test_reference_to_current(), test_reference_rejection(), test_watchdog(),
              test_current_clamp(), test_multirate_hold(), test_params(), test_malformed(),
-             test_multirate_observer(), test_lost_references(), test_capacity())
+             test_multirate_observer(), test_lost_references(), test_capacity(),
+             test_copied_drive())

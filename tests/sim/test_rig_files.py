@@ -14,7 +14,7 @@ import pytest
 from acceldrive.sim.rig import RIGS_DIR, RigError, load_rig
 from acceldrive.sim.world import PhysicsWorld
 
-RIGS = ["flywheel", "bilateral", "linear4", "biped3d", "biped2d"]
+RIGS = ["flywheel", "bilateral", "linear4", "linear4_long", "biped3d", "biped2d"]
 
 
 @pytest.fixture()

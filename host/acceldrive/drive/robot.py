@@ -34,11 +34,11 @@ Joint-side conversion of motor-side feedback (gear ratio N = gear_ratio):
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from acceldrive.protocol import PARAMS, PROTOCOL
+from acceldrive.tomlsource import read_toml
 
 __all__ = ["RobotError", "JointSpec", "BusSpec", "RobotDescription", "load_robot"]
 
@@ -194,17 +194,5 @@ def robot_from_dict(doc: dict, where: str = "<robot>") -> RobotDescription:
 
 def load_robot(source: str | Path) -> RobotDescription:
     """Robot description from a TOML file path or TOML text; RobotError says where it broke."""
-    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and source.endswith(".toml")):
-        path = Path(source)
-        try:
-            text = path.read_text()
-        except OSError as e:
-            raise RobotError(f"cannot read robot description {path}: {e.strerror}") from None
-        where = str(path)
-    else:
-        text, where = str(source), "<robot>"
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise RobotError(f"{where}: TOML error: {e}") from None
+    doc, where = read_toml(source, RobotError, "robot description", "<robot>")
     return robot_from_dict(doc, where)

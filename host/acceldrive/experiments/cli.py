@@ -6,6 +6,8 @@
     acceldrive run grasp --grasp-at-s 12 --free-at-s 18                 # 4.5.4 task shifts
     acceldrive run parallel-link --step 2 --robot arms.toml
     acceldrive run bilateral --stage 2 --sim                            # against the simulator's bilateral rig
+    acceldrive run conveying --sim --rig linear4_long --scenario velocity-limit   # 4.5.2 (T of 4.19) on the long rail
+    acceldrive run conveying --sim --scenario breakdown                 # 4.5.3: robot 4 breaks down, robot 1 at its limit (4.20)
 
 The command is the one place that opens buses (the controllers are handed them).  Bus
 settings, first found wins: ``--bus NAME=INTERFACE:CHANNEL`` per robot bus, then
@@ -26,6 +28,7 @@ import time
 from pathlib import Path
 
 import can
+import numpy as np
 
 ROBOTS = Path(__file__).resolve().parent / "robots"
 
@@ -143,11 +146,65 @@ def _run_sim(args, ctrl, robot, report: Path) -> int:
     return 0
 
 
+def _run_scenario(args) -> int:
+    """`run conveying --scenario ...`: a sim_scenarios run, its checks' figures printed."""
+    from acceldrive.drive import DriveError, RobotError
+    from acceldrive.experiments import sim_scenarios as ss
+    from acceldrive.functions import FunctionSetError
+    from acceldrive.functions.matrices import SEED_T_4_19, SEED_T_4_20
+    from acceldrive.sim.rig import RigError
+
+    if not args.scenario:
+        print("acceldrive run conveying: --rig needs --scenario (velocity-limit or breakdown)", file=sys.stderr)
+        return 2
+    if not args.sim:
+        print(f"acceldrive run conveying: --scenario {args.scenario} runs on the simulator only (add --sim); on drives use "
+              "--breakdown ROBOT --at-s T with an operator on the loads", file=sys.stderr)
+        return 2
+    if args.breakdown:
+        print("acceldrive run conveying: --breakdown and --scenario exclude each other (the breakdown scenario sets it)", file=sys.stderr)
+        return 2
+    if args.cycles is not None and args.cycles < 1:
+        print(f"acceldrive run conveying: --cycles {args.cycles} must be >= 1", file=sys.stderr)
+        return 2
+    rig = args.rig or (args.sim if args.sim != "default" else ss.DEFAULT_RIG)
+    report = Path(args.report or Path("reports") / f"conveying-{args.scenario}-{time.strftime('%Y%m%d-%H%M%S')}")
+    try:
+        r = ss.run_scenario(args.scenario, rig_name=rig, robot_file=args.robot or ss.DEFAULT_ROBOT, report=report,
+                            n_cycles=args.cycles)
+    except (DriveError, FunctionSetError, RobotError, RigError, ValueError) as e:
+        print(f"acceldrive run conveying: {e}", file=sys.stderr)
+        return 1
+    tl = r.scenario.tl
+    print(f"acceldrive run conveying --scenario {args.scenario} on simulator rig {rig!r}: {len(r.t)} cycles, missing {r.missing}, "
+          f"wall {r.wall_s:.1f} s; report in {report}")
+    end = min(tl.end_s, float(np.nanmax(r.t)) + 1e-9) if np.isfinite(r.t).any() else 0.0
+    on = r.vl1
+    t_on = float(r.t[np.argmax(on)]) if on.any() else None
+    pushed = "not reached" if r.scenario.pushed_at_s is None else f"from {r.scenario.pushed_at_s:.3f} s"
+    v1 = "-" if t_on is None else f"{r.v_true[(r.ts >= t_on) & (r.ts < end), 0].max():.4f} m/s (true)"
+    print(f"  run-up to {tl.runup_v_m_s} m/s, operator force {pushed}; VL1 active from "
+          f"{'never' if t_on is None else f'{t_on:.3f} s'}; robot 1 max after it {v1}")
+    if end > 1.1:  # the grasps have settled (ScenarioTimeline.runup_start_s)
+        g = r.grasp_host_min(1.0, end)
+        c = r.contact_true_min(1.0, end)
+        print(f"  grasp internal force min (10 ms means) load 1 {g[0]:.3f} N, load 2 {g[1]:.3f} N; true contact min {np.round(c, 3)} N")
+    final = r.T[-1]
+    seed = SEED_T_4_20 if args.scenario == "breakdown" else SEED_T_4_19
+    print(f"  final T rows {list(r.selected[-1])} = {final.astype(int).tolist()}, "
+          f"{'equals' if np.array_equal(final, seed) else 'differs from'} the seed's ({'4.20' if args.scenario == 'breakdown' else '4.19'})")
+    return 0 if np.array_equal(final, seed) else 1
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from acceldrive.drive import DriveError, DriveInterface, RobotError, load_robot
     from acceldrive.experiments.runner import FunctionSetController
     from acceldrive.functions import FunctionSetError
 
+    if args.experiment == "conveying" and (args.scenario or args.rig):
+        return _run_scenario(args)
+    if args.cycles is None:
+        args.cycles = 5000
     fs, robot_file, hooks = _build(args)
     robot_file = Path(args.robot) if args.robot else robot_file
     if robot_file is None:
@@ -207,7 +264,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     common.add_argument("--channel", help="python-can channel for every bus")
     common.add_argument("--bitrate", type=int, help="nominal bit rate (bit/s)")
     common.add_argument("--data-bitrate", type=int, help="CAN-FD data bit rate (bit/s)")
-    common.add_argument("--cycles", type=int, default=5000, help="host cycles to run (default 5000)")
+    common.add_argument("--cycles", type=int, help="host cycles to run (default 5000; a --scenario: its timeline)")
     common.add_argument("--report", help="report folder (default reports/EXPERIMENT-TIMESTAMP)")
     common.add_argument("--fault-policy", choices=("stop", "report"), default="report",
                         help="'report': a drive fault becomes an actuator breakdown of the set (torque limit 0); 'stop': disable all")
@@ -225,6 +282,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     c = ex.add_parser("conveying", parents=[common], help="4.5.1-4.5.3: four robots, two loads, limits and breakdown")
     c.add_argument("--breakdown", help="declare this robot's actuator broken (torque limit 0) at --at-s")
     c.add_argument("--at-s", type=float, default=3.0)
+    c.add_argument("--scenario", choices=("velocity-limit", "breakdown"),
+                   help="simulator only: 4.5.2 velocity limit (T of 4.19) or 4.5.3 breakdown of robot 4 at robot 1's limit (4.20); "
+                        "run-up, operator force and fault of acceldrive.experiments.sim_scenarios")
+    c.add_argument("--rig", help="simulator rig for --scenario (default linear4_long; linear4's +-1 m is too short for 2 m/s)")
     g = ex.add_parser("grasp", parents=[common], help="4.5.4: two-arm grasp with two task shifts")
     g.add_argument("--grasp-at-s", type=float, default=12.0)
     g.add_argument("--free-at-s", type=float, default=18.0)

@@ -55,7 +55,6 @@ the glitch is measured, not assumed.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -73,6 +72,8 @@ from .function import (
     LimitFunction,
     TorqueLimit,
 )
+from acceldrive.tomlsource import read_toml
+
 from .layers import Layers
 
 __all__ = ["FunctionSet", "FunctionSetError", "SingularConfigurationError", "Event", "SetStats", "load_function_set", "function_from_dict"]
@@ -602,19 +603,7 @@ def load_function_set(source: str | Path, *, layers: Layers | None = None) -> Fu
         name = "grasp1"; type = "grasp"; priority = 4; row = [1, -1, 0, 0]
         mass = 2.0; force_gain = 1.0; force_cmd = 2.0
     """
-    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and source.endswith(".toml")):
-        path = Path(source)
-        try:
-            text = path.read_text()
-        except OSError as e:
-            raise FunctionSetError(f"cannot read function set {path}: {e.strerror}") from None
-        where = str(path)
-    else:
-        text, where = str(source), "<text>"
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise FunctionSetError(f"{where}: TOML error: {e}") from None
+    doc, where = read_toml(source, FunctionSetError, "function set")
     s = doc.get("set")
     if not isinstance(s, dict) or "joints" not in s:
         raise FunctionSetError(f"{where}: needs a [set] table with `joints`")

@@ -3,6 +3,7 @@
     acceldrive gait limits     manipulable speed limit of the Table 2.1 biped (2.33-2.41, 2.49, 2.52)
     acceldrive gait obstacle   footholds past a cuboid obstacle (2.58-2.65), or why there is no way past
     acceldrive gait shove      lateral shove on the LIPM with stepping-point modification (Fig. 2-15)
+    acceldrive gait walk --sim the biped3d rig walking on the simulator over the emulated CAN bus
 
 Exit code 0 on success, 2 when the request is refused (bad parameter, no way past).
 """
@@ -14,7 +15,9 @@ import sys
 
 import numpy as np
 
-from acceldrive.gait.errors import GaitError
+from pathlib import Path
+
+from acceldrive.gait.errors import GaitError, InvalidParameter
 
 
 def _limits(args: argparse.Namespace) -> int:
@@ -69,6 +72,31 @@ def _shove(args: argparse.Namespace) -> int:
     return 0 if r.survived else 1
 
 
+def _walk(args: argparse.Namespace) -> int:
+    import json
+
+    from acceldrive.gait.simwalk import SimWalkOptions, run_sim_walk
+    from acceldrive.gait.walker import WalkParams
+
+    if not args.sim:
+        print("acceldrive gait walk: only --sim is implemented (the simulator's biped3d over the emulated bus)",
+              file=sys.stderr)
+        return 2
+    if args.steps < 1:
+        raise InvalidParameter(f"--steps must be >= 1, got {args.steps}")
+    params = WalkParams(t_single_s=args.t_single_s, t_double_s=args.t_double_s, stride_m=args.stride_m,
+                        swing_height_m=args.swing_height_m, h_g_m=args.cog_height_m, vsp_depth_m=args.vsp_depth_m)
+    opt = SimWalkOptions(n_steps=args.steps, params=params, t_stand_s=args.stand_s)
+    r = run_sim_walk(opt)
+    print(f"biped3d over the emulated CAN-FD bus, {args.steps} steps planned, stride {args.stride_m} m, "
+          f"T_single {args.t_single_s} s, T_double {args.t_double_s} s")
+    print(r.table())
+    if args.json is not None:
+        d = {k: v for k, v in r.__dict__.items() if k not in ("log", "summary")}
+        args.json.write_text(json.dumps(d, indent=2, default=float) + "\n")
+    return 1 if r.fell else 0
+
+
 def _run(func):
     def wrapped(args: argparse.Namespace) -> int:
         try:
@@ -110,3 +138,15 @@ def register(subparsers) -> None:
     s.add_argument("--over-support", action="store_true", help="push over the support foot instead")
     s.add_argument("--no-stepping", action="store_true", help="fixed footholds, ankle (ZMP) only")
     s.set_defaults(func=_run(_shove))
+    w = sub.add_parser("walk", help="walk the biped on the simulator over the emulated CAN bus (exit 1 on a fall)")
+    w.add_argument("--sim", action="store_true", help="run on acceldrive.sim's biped3d rig (required)")
+    w.add_argument("--steps", type=int, default=20, help="steps to walk after standing [count]")
+    w.add_argument("--stand-s", type=float, default=2.0, help="standing time before the COG shift [s]")
+    w.add_argument("--stride-m", type=float, default=0.08, help="stride [m]")
+    w.add_argument("--t-single-s", type=float, default=0.8, help="single support time [s]")
+    w.add_argument("--t-double-s", type=float, default=0.4, help="double support time [s]")
+    w.add_argument("--swing-height-m", type=float, default=0.04, help="swing height [m]")
+    w.add_argument("--cog-height-m", type=float, default=0.53, help="COG height h_g while walking [m]")
+    w.add_argument("--vsp-depth-m", type=float, default=0.27, help="virtual supporting point depth d [m] (2.3)")
+    w.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
+    w.set_defaults(func=_run(_walk))

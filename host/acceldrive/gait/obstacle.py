@@ -226,7 +226,6 @@ def plan_footholds(support: tuple[int, float, float], other: tuple[int, float, f
     if stride_m > w_max_m:
         raise InvalidParameter(f"nominal stride {stride_m} m exceeds w_max {w_max_m} m")
     side_s, x_s, y_s = support
-    side_o = -side_s
     x_c = x_s - side_s * half_width_m  # centre line
     # ---- straight on?
     B0 = off_limits(cuboid, foot, safety_m, (0.0, orbital_margin_m(2.0 * stride_m, cuboid.z_max_m, h_f_m)

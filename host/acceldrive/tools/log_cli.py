@@ -20,23 +20,9 @@ import time
 
 import numpy as np
 
+from acceldrive.protocol.cli import parse_bit_rate
+
 EXIT_OK, EXIT_DEADLINES, EXIT_INPUT, EXIT_DAMAGED = 0, 1, 2, 3
-
-
-def _rate(text: str) -> float:
-    t = text.strip().lower()
-    mult = 1.0
-    if t.endswith("m"):
-        mult, t = 1e6, t[:-1]
-    elif t.endswith("k"):
-        mult, t = 1e3, t[:-1]
-    try:
-        v = float(t) * mult
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a bit rate: {text!r} (e.g. 1M, 500k, 5000000)") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"bit rate must be positive: {text!r}")
-    return v
 
 
 def _load(args):
@@ -213,8 +199,8 @@ def register(subparsers) -> None:
     _common(p)
     p.add_argument("--json", action="store_true", help="machine-readable report")
     p.add_argument("--series", action="store_true", help="with --json: include the bus-load series")
-    p.add_argument("--bitrate", type=_rate, default=1e6, help="nominal bit rate (default 1M)")
-    p.add_argument("--data-bitrate", type=_rate, default=5e6, help="CAN FD data bit rate (default 5M)")
+    p.add_argument("--bitrate", type=parse_bit_rate, default=1e6, help="nominal bit rate (default 1M)")
+    p.add_argument("--data-bitrate", type=parse_bit_rate, default=5e6, help="CAN FD data bit rate (default 5M)")
     p.add_argument("--no-stuffing", action="store_true", help="bus load without stuff bits (lower bound)")
     p.add_argument("--window-ms", type=float, default=100.0, help="bus-load window (default 100 ms)")
     p.add_argument("--deadline-us", type=float, default=None,
