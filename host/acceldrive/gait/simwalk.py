@@ -98,32 +98,12 @@ class TaskGainWbc(WholeBodyController):
         self.ds_foot_scale = float(ds_foot_scale)
         self.double_support = False
 
-    def acc_ref(self, q, qd, stance, ref, stance_R=None, stance_p_m=None):
-        from acceldrive.gait.biped import rotvec
-        from acceldrive.gait.wholebody import ACC_REF_LIMIT_RAD_S2, WbcOutput, _task_jacobian
-
-        q = np.asarray(q, dtype=float)
-        qd = np.asarray(qd, dtype=float)
-        fk, J, xd = self.task_state(q, qd, stance, stance_R, stance_p_m)
-        fk2 = self.model.fk(q + self.eps * qd, stance, stance_R, stance_p_m)
-        jdqd = (_task_jacobian(self.model, fk2) - J) @ qd / self.eps
-        swing = 1 - stance
-        e_tr = rotvec(ref.trunk_R @ fk.pelvis_R.T)
-        e_sw = rotvec(ref.swing_R @ fk.sole_R[swing].T)
-        err = np.concatenate([np.asarray(ref.cog_p_m) - fk.cog_m, e_tr[:2],
-                              np.asarray(ref.swing_p_m) - fk.sole_p_m[swing], e_sw[:2]])
-        v_cmd = np.concatenate([ref.cog_v_m_s, np.zeros(2), ref.swing_v_m_s, np.zeros(2)])
-        a_cmd = np.concatenate([ref.cog_a_m_s2, np.zeros(2), ref.swing_a_m_s2, np.zeros(2)])
+    def row_gains(self) -> tuple[np.ndarray, np.ndarray]:
         kp, kv = self.kp.copy(), self.kv.copy()
         if self.double_support:
             kp[5:] *= self.ds_foot_scale
             kv[5:] *= self.ds_foot_scale
-        a_ref = a_cmd + kp * err + kv * (v_cmd - xd)
-        qdd = J.T @ np.linalg.solve(J @ J.T + self.damping ** 2 * np.eye(10), a_ref - jdqd)
-        sat = bool(np.any(np.abs(qdd) > ACC_REF_LIMIT_RAD_S2))
-        if sat:
-            qdd = np.clip(qdd, -ACC_REF_LIMIT_RAD_S2, ACC_REF_LIMIT_RAD_S2)
-        return WbcOutput(qdd, err, xd, fk, sat)
+        return kp, kv
 
 
 def _quintic(x: float) -> tuple[float, float, float]:

@@ -97,6 +97,11 @@ class WholeBodyController:
         J = _task_jacobian(self.model, fk)
         return fk, J, J @ qd
 
+    def row_gains(self) -> tuple[float | np.ndarray, float | np.ndarray]:
+        """(kp, kv) of (2.71) for the 10 task rows (COG 3, trunk 2, swing sole 5): one scalar each here;
+        a subclass may return per-row arrays."""
+        return self.gains.kp_1_s2, self.gains.kv_1_s
+
     def acc_ref(self, q: np.ndarray, qd: np.ndarray, stance: int, ref: TaskRef,
                 stance_R: np.ndarray | None = None, stance_p_m: np.ndarray | None = None) -> WbcOutput:
         """Joint acceleration references for one cycle (pure function of its arguments)."""
@@ -116,8 +121,8 @@ class WholeBodyController:
                               np.asarray(ref.swing_p_m) - fk.sole_p_m[swing], e_sw[:2]])
         v_cmd = np.concatenate([ref.cog_v_m_s, np.zeros(2), ref.swing_v_m_s, np.zeros(2)])
         a_cmd = np.concatenate([ref.cog_a_m_s2, np.zeros(2), ref.swing_a_m_s2, np.zeros(2)])
-        g = self.gains
-        a_ref = a_cmd + g.kp_1_s2 * err + g.kv_1_s * (v_cmd - xd)  # (2.71) + feed-forward
+        kp, kv = self.row_gains()
+        a_ref = a_cmd + kp * err + kv * (v_cmd - xd)  # (2.71) + feed-forward
         rhs = a_ref - jdqd
         lam2 = self.damping ** 2
         try:
