@@ -24,20 +24,29 @@ from pathlib import Path
 MULTICAST_GROUP = "239.74.163.2"
 
 
-def cmd_serve(args: argparse.Namespace) -> int:
-    import pybullet as p
-
+def _load_rig_and_faults(args: argparse.Namespace):
+    """(rig, fault schedule or None), or None after printing what is wrong with the files."""
     from acceldrive.sim.faults import FaultSchedule
-    from acceldrive.sim.hostlink import PythonCanLink, SlcanAdapter
     from acceldrive.sim.rig import RigError, load_rig
-    from acceldrive.sim.sim import SimOptions, Simulator, TimeMode
 
     try:
         rig = load_rig(args.rig)
-        faults = FaultSchedule.from_toml(args.faults) if args.faults else None
+        return rig, (FaultSchedule.from_toml(args.faults) if args.faults else None)
     except RigError as exc:
         print(f"acceldrive sim: {exc}", file=sys.stderr)
+        return None
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import pybullet as p
+
+    from acceldrive.sim.hostlink import PythonCanLink, SlcanAdapter
+    from acceldrive.sim.sim import SimOptions, Simulator, TimeMode
+
+    loaded = _load_rig_and_faults(args)
+    if loaded is None:
         return 2
+    rig, faults = loaded
     if args.link == "slcan":
         link = SlcanAdapter()
         print(f"slcan port: {link.port}", flush=True)
@@ -74,18 +83,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run a rig in one process with the minimal host holding the start pose (PD, Table 2.5 gains)."""
     import pybullet as p
 
-    from acceldrive.sim.faults import FaultSchedule
     from acceldrive.sim.harness import run_rig
     from acceldrive.sim.plots import VideoWriter, time_series
-    from acceldrive.sim.rig import RigError, load_rig
     from acceldrive.sim.sim import SimOptions, TimeMode
 
-    try:
-        rig = load_rig(args.rig)
-        faults = FaultSchedule.from_toml(args.faults) if args.faults else None
-    except RigError as exc:
-        print(f"acceldrive sim: {exc}", file=sys.stderr)
+    loaded = _load_rig_and_faults(args)
+    if loaded is None:
         return 2
+    rig, faults = loaded
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     targets = [j.initial_pos_rad for j in rig.joints]

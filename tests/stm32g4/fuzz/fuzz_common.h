@@ -6,7 +6,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include <string.h>
+
 #include "drv.h"
+#include "fake_port.h"
 
 #define FUZZ_REQUIRE(cond)                                                  \
     do {                                                                    \
@@ -15,6 +18,24 @@
             abort();                                                        \
         }                                                                   \
     } while (0)
+
+/* Puts a freshly initialised drive in *drv / *port: drv_init runs once, every
+ * later input starts from a byte copy of that state (fast and deterministic). */
+static inline void fuzz_fresh_drive(drv_t *drv, struct ad_port_ctx *port)
+{
+    static drv_t pristine;
+    static struct ad_port_ctx pristine_port;
+    static int ready;
+    if (!ready) {
+        fake_reset(&pristine_port);
+        if (drv_init(&pristine, &pristine_port) != 0)
+            abort();
+        ready = 1;
+    }
+    memcpy(port, &pristine_port, sizeof *port);
+    memcpy(drv, &pristine, sizeof *drv);
+    drv->port = port;
+}
 
 static inline void fuzz_check_drive(const drv_t *d, float cur_written_A)
 {

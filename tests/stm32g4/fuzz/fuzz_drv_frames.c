@@ -20,25 +20,17 @@
 #include "fake_port.h"
 #include "fuzz_common.h"
 
-static const uint16_t bases[] = {0x000, 0x020, 0x040, 0x060, 0x080, 0x0C0, 0x300, 0x380, 0x100, 0x280};
+static const uint16_t bases[] = {AD_MSG_SYNC_BASE,       AD_MSG_ACC_REF_C8_BASE, AD_MSG_ACC_REF_FD16_BASE,
+                                 AD_MSG_ACC_REF_FD32_BASE, AD_MSG_ACC_REF_FD64_BASE, AD_MSG_COMMAND_BASE,
+                                 AD_MSG_PARAM_REQ_BASE,  AD_MSG_BL_CMD_BASE,     AD_MSG_FB_MOTION_BASE,
+                                 AD_MSG_HEARTBEAT_BASE};
 
 int LLVMFuzzerTestOneInput(const uint8_t *in, size_t n);
 int LLVMFuzzerTestOneInput(const uint8_t *in, size_t n)
 {
     static drv_t drv;
     static struct ad_port_ctx port;
-    static drv_t pristine;
-    static struct ad_port_ctx pristine_port;
-    static int ready;
-    if (!ready) { /* drv_init once; every input starts from a copy of that state */
-        fake_reset(&pristine_port);
-        if (drv_init(&pristine, &pristine_port) != 0)
-            abort();
-        ready = 1;
-    }
-    memcpy(&port, &pristine_port, sizeof port);
-    memcpy(&drv, &pristine, sizeof drv);
-    drv.port = &port;
+    fuzz_fresh_drive(&drv, &port);
     size_t i = 0;
     uint8_t data[64];
     while (i < n) {

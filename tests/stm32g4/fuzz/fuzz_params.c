@@ -21,18 +21,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *in, size_t n)
     static drv_t drv;
     static struct ad_port_ctx port;
     static ad_pvalue_t before[AD_PARAM_COUNT];
-    static drv_t pristine;
-    static struct ad_port_ctx pristine_port;
-    static int ready;
-    if (!ready) { /* drv_init once; every input starts from a copy of that state */
-        fake_reset(&pristine_port);
-        if (drv_init(&pristine, &pristine_port) != 0)
-            abort();
-        ready = 1;
-    }
-    memcpy(&port, &pristine_port, sizeof port);
-    memcpy(&drv, &pristine, sizeof drv);
-    drv.port = &port;
+    fuzz_fresh_drive(&drv, &port);
     for (size_t i = 0; i + 8 <= n; i += 8) {
         const uint8_t *r = in + i;
         uint16_t id = (uint16_t)(r[1] | (r[2] << 8));
