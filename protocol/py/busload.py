@@ -123,6 +123,9 @@ class BusConfig:
     rate_hz: float = 1000.0
     heartbeat_hz: float = 10.0
     first_node: int = 1
+    force_sensors: int = 0  # SensForce boards (nodes 20..), one frame per cycle each
+    imus: int = 0           # SensImu boards, one frame per cycle each
+    first_sensor_node: int = 20
 
 
 @dataclass
@@ -168,6 +171,11 @@ def cycle_load(cfg: BusConfig, proto=None) -> tuple[list[LoadRow], float, float]
         else:
             add("FbMotion", node, 1, False)
             add("FbTorque", node, 1, False)
+    sensor_nodes = iter(range(cfg.first_sensor_node, 32))
+    for _ in range(cfg.force_sensors):
+        add("SensForce", next(sensor_nodes), 1, cfg.fd)
+    for _ in range(cfg.imus):
+        add("SensImu", next(sensor_nodes), 1, cfg.fd)
     hb_share = cfg.heartbeat_hz / cfg.rate_hz
     for node in nodes:
         add("Heartbeat", node, hb_share, cfg.fd)
@@ -180,7 +188,9 @@ def cycle_load(cfg: BusConfig, proto=None) -> tuple[list[LoadRow], float, float]
 def format_table(cfg: BusConfig, rows: list[LoadRow], busy_us: float, load: float) -> str:
     kind = (f"CAN FD {cfg.nominal_bps / 1e6:g}/{cfg.data_bps / 1e6:g} Mbit/s" if cfg.fd
             else f"classic CAN {cfg.nominal_bps / 1e6:g} Mbit/s")
-    out = [f"bus: {kind}, {cfg.joints} joints, {cfg.rate_hz:g} Hz cycle "
+    sensors = (f", {cfg.force_sensors} force + {cfg.imus} IMU sensor boards"
+               if cfg.force_sensors or cfg.imus else "")
+    out = [f"bus: {kind}, {cfg.joints} joints{sensors}, {cfg.rate_hz:g} Hz cycle "
            f"({1e6 / cfg.rate_hz:.0f} us), worst-case bit stuffing",
            f"{'message':<12}{'frames/cycle':>13}{'bytes':>7}{'bits nom':>10}{'bits data':>10}{'us/cycle':>10}"]
     for r in rows:

@@ -40,13 +40,20 @@ def cmd_selfcheck(args: argparse.Namespace) -> int:
 
 def cmd_busload(args: argparse.Namespace) -> int:
     cfg = bl.BusConfig(fd=args.bus == "fd", nominal_bps=args.nominal, data_bps=args.data, joints=args.joints,
-                       rate_hz=args.rate, heartbeat_hz=args.heartbeat_hz)
-    if not 1 <= cfg.joints <= 31:
-        print(f"busload: --joints {cfg.joints} outside 1..31 (node ids 1..31)", file=sys.stderr)
+                       rate_hz=args.rate, heartbeat_hz=args.heartbeat_hz, force_sensors=args.force_sensors,
+                       imus=args.imus)
+    if not 1 <= cfg.joints <= 19:
+        print(f"busload: --joints {cfg.joints} outside 1..19 (drive nodes 1..19; 20..31 are sensor boards)",
+              file=sys.stderr)
+        return 2
+    if args.force_sensors < 0 or args.imus < 0 or args.force_sensors + args.imus > 12:
+        print(f"busload: --force-sensors {args.force_sensors} + --imus {args.imus} outside 0..12 "
+              "(sensor nodes 20..31)", file=sys.stderr)
         return 2
     rows, busy, load = bl.cycle_load(cfg)
     if args.json:
-        print(json.dumps({"bus": args.bus, "joints": cfg.joints, "rate_hz": cfg.rate_hz, "busy_us": busy,
+        print(json.dumps({"bus": args.bus, "joints": cfg.joints, "force_sensors": cfg.force_sensors,
+                          "imus": cfg.imus, "rate_hz": cfg.rate_hz, "busy_us": busy,
                           "load": load, "rows": [r.__dict__ for r in rows]}, indent=2))
     else:
         print(bl.format_table(cfg, rows, busy, load))
@@ -98,6 +105,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--data", type=parse_bit_rate, default=5e6, help="CAN-FD data bit rate, default 5M")
     b.add_argument("--joints", type=int, default=6, help="drives on the bus (default 6)")
     b.add_argument("--rate", type=float, default=1000.0, help="host cycle rate in Hz (default 1000)")
+    b.add_argument("--force-sensors", type=int, default=0, help="force-sensor boards (SensForce), default 0")
+    b.add_argument("--imus", type=int, default=0, help="attitude-sensor boards (SensImu), default 0")
     b.add_argument("--heartbeat-hz", type=float, default=10.0, help="heartbeat rate per drive (default 10)")
     b.add_argument("--max-load", type=float, default=100.0, help="exit 1 above this load in %% (default 100)")
     b.add_argument("--json", action="store_true", help="machine-readable output")

@@ -60,3 +60,23 @@ def test_cli_exit_codes(capsys):
     assert "DOES NOT FIT" in out.out
     assert main(["protocol", "busload", "--bus", "fd", "--joints", "6", "--max-load", "10"]) == 1
     assert main(["protocol", "busload", "--joints", "40"]) == 2
+
+
+def test_sensor_boards_add_one_frame_each_per_cycle():
+    base_rows, base_us, _ = bl.cycle_load(bl.BusConfig(fd=True, joints=10))
+    rows, busy_us, load = bl.cycle_load(bl.BusConfig(fd=True, joints=10, force_sensors=2, imus=1))
+    by = {r.message: r for r in rows}
+    assert by["SensForce"].frames_per_cycle == 2 and by["SensImu"].frames_per_cycle == 1
+    one = bl.frame_time_s(0x174, 8, True, 1e6, 5e6) * 1e6
+    assert busy_us - base_us == pytest.approx(by["SensForce"].time_us + by["SensImu"].time_us)
+    assert 3 * one * 0.95 <= busy_us - base_us <= 3 * one * 1.05  # three 8-byte FD frames
+    # the 10-DOF biped with two soles and a trunk IMU does not fit 1 ms at 1/5 Mbit/s worst case
+    assert load > 1.0
+    _, _, load8 = bl.cycle_load(bl.BusConfig(fd=True, data_bps=8e6, joints=10, force_sensors=2, imus=1))
+    assert load8 < 0.85
+
+
+def test_busload_cli_refuses_sensor_nodes_as_joints(capsys):
+    assert main(["protocol", "busload", "--joints", "20"]) == 2
+    assert "20..31 are sensor boards" in capsys.readouterr().err
+    assert main(["protocol", "busload", "--joints", "4", "--force-sensors", "13"]) == 2

@@ -130,6 +130,63 @@ static void check_fb_values(const vec_t *v, const ad_fb_t *got)
     AD_CHECK_EQ_INT(got->sync_echo, want.sync_echo);
 }
 
+/* Sensor boards (SensForce, SensImu) are not drives: a board's firmware uses the generated
+ * pack/unpack directly, as the bootloader does. Expected physical value of a vector signal
+ * after the sender's saturation to the DBC range. */
+static float clampf(float x, float lo, float hi)
+{
+    return x < lo ? lo : x > hi ? hi : x;
+}
+
+static void check_sensor_vector(const vec_t *v)
+{
+    uint8_t out[8];
+    int rt = strcmp(v->kind, "roundtrip") == 0;
+    int sat = strcmp(v->kind, "saturate") == 0;
+    if (strcmp(v->msg, "SensForce") == 0) {
+        struct acceldrive_v1_sens_force_t got;
+        int rc = acceldrive_v1_sens_force_unpack(&got, v->data, v->len);
+        if (!rt && !sat) {
+            AD_CHECK(strcmp(v->expect, "short") == 0 && rc != 0);
+            return;
+        }
+        AD_CHECK_EQ_INT(rc, 0);
+        const uint16_t raw[4] = {got.force0, got.force1, got.force2, got.force3};
+        const char *names[4] = {"Force0", "Force1", "Force2", "Force3"};
+        for (int k = 0; k < 4; k++) {
+            float want = clampf(fval(v, names[k]), 0.0f, 2047.75f);
+            AD_CHECK_NEAR(acceldrive_v1_sens_force_force0_decode(raw[k]), want, 0.125f + 1e-4f);
+        }
+        AD_CHECK_EQ_INT(got.sync_echo, ival(v, "SyncEcho"));
+        AD_CHECK_EQ_INT(got.st_saturated, sat ? 1 : ival(v, "StSaturated"));
+        AD_CHECK_EQ_INT(acceldrive_v1_sens_force_pack(out, &got, 8u), 8);
+        AD_CHECK(same(out, v->data, v->len, v->line));
+    } else {
+        struct acceldrive_v1_sens_imu_t got;
+        int rc = acceldrive_v1_sens_imu_unpack(&got, v->data, v->len);
+        AD_CHECK_EQ_INT(rc, 0);
+        int in_range = acceldrive_v1_sens_imu_roll_is_in_range(got.roll) &&
+                       acceldrive_v1_sens_imu_pitch_is_in_range(got.pitch) &&
+                       acceldrive_v1_sens_imu_roll_rate_is_in_range(got.roll_rate) &&
+                       acceldrive_v1_sens_imu_pitch_rate_is_in_range(got.pitch_rate);
+        if (!rt && !sat) {
+            AD_CHECK(strcmp(v->expect, "range") == 0 && !in_range);
+            return;
+        }
+        AD_CHECK(in_range);
+        AD_CHECK_NEAR(acceldrive_v1_sens_imu_roll_decode(got.roll), clampf(fval(v, "Roll"), -1.6383f, 1.6383f), 5.1e-5f);
+        AD_CHECK_NEAR(acceldrive_v1_sens_imu_pitch_decode(got.pitch), clampf(fval(v, "Pitch"), -1.6383f, 1.6383f),
+                      5.1e-5f);
+        AD_CHECK_NEAR(acceldrive_v1_sens_imu_roll_rate_decode(got.roll_rate),
+                      clampf(fval(v, "RollRate"), -20.475f, 20.475f), 2.6e-3f);
+        AD_CHECK_NEAR(acceldrive_v1_sens_imu_pitch_rate_decode(got.pitch_rate),
+                      clampf(fval(v, "PitchRate"), -20.475f, 20.475f), 2.6e-3f);
+        AD_CHECK_EQ_INT(got.sync_echo, ival(v, "SyncEcho"));
+        AD_CHECK_EQ_INT(acceldrive_v1_sens_imu_pack(out, &got, 8u), 8);
+        AD_CHECK(same(out, v->data, v->len, v->line));
+    }
+}
+
 static uint8_t last_motion[8];
 static int have_motion = 0;
 
@@ -266,6 +323,8 @@ static void check_vector(const vec_t *v)
         struct acceldrive_v1_bl_data_fd_t m = {.bl_seq_fd = (uint8_t)ival(v, "BlSeqFd")};
         AD_CHECK_EQ_INT(acceldrive_v1_bl_data_fd_pack(out, &m, 64u), 64);
         AD_CHECK(same(out, v->data, v->len, v->line));
+    } else if (strcmp(v->msg, "SensForce") == 0 || strcmp(v->msg, "SensImu") == 0) {
+        check_sensor_vector(v);
     } else {
         printf("  vector line %d: no C check for %s\n", v->line, v->msg);
         AD_CHECK(0);

@@ -130,7 +130,7 @@ class CanBootDrive:
         if image_check(self.cfg, bytes(self.flash))[0]:  # the application reports its own version
             v = int.from_bytes(self.flash[BL_HEADER_OFFSET + 16:BL_HEADER_OFFSET + 20], "little")
             major, minor, patch = v >> 16 & 0xFF, v >> 8 & 0xFF, v & 0xFF
-        return [PROTOCOL.to_message("Identity", {"ProtoMajor": 1, "ProtoMinor": 0, "FwMajor": major, "FwMinor": minor,
+        return [PROTOCOL.to_message("Identity", {"ProtoMajor": PROTOCOL.version[0], "ProtoMinor": PROTOCOL.version[1], "FwMajor": major, "FwMinor": minor,
                                                  "FwPatch": patch, "HwType": self.cfg.hw_type, "IdentUptime": 0},
                                     node=self.cfg.node)]
 
