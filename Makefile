@@ -39,7 +39,12 @@ include protocol/protocol.mk
 -include host/acceldrive/gait/gait.mk
 -include tests/tests.mk
 
-.PHONY: help setup deps venv demo test bench c-tests py-tests clean
+.PHONY: help setup deps venv demo test bench c-tests py-tests clean FORCE
+
+# Artefacts are named by absolute path ($(BUILD)/...); `make build/x` builds $(BUILD)/x too.
+build/%: FORCE
+	@$(MAKE) --no-print-directory $(BUILD)/$*
+FORCE:
 
 help:
 	@echo "make demo | make test | make bench | make protocol | make firmware | make clean"

@@ -16,7 +16,9 @@
  * (simb_rec_t) for the Python side to log and hand to the host when it
  * drains them. Feedback bookkeeping for the lockstep FEEDBACK cycle order:
  * after a Sync from the host is delivered, fb_seen counts distinct
- * (drive, FbFd | FbMotion | FbTorque) frames delivered.
+ * (drive, FbFd | FbMotion | FbTorque) frames delivered, and the sensor boards' frames (SensForce,
+ * SensImu, one per board); syncs counts delivered Syncs and sync_data keeps the last one's payload, so the
+ * simulator's sensor boards answer the Sync the drives answer, at the same tick.
  * Frame faults (loss, delay, duplication) and worst-case stuffing stay in
  * bus.py (the simulator picks it then).
  */
@@ -169,10 +171,20 @@ static void deliver(simb_bus_t *b, const simb_rec_t *r)
         }
         return; /* drives do not listen to each other */
     }
+    if (b->sync_delivered && r->src >= (int32_t)b->sens_first && r->src < (int32_t)(b->sens_first + b->sens_n)) {
+        const uint16_t base = r->id & (uint16_t)~0x1Fu;
+        if ((base == 0x160u || base == 0x180u) && !(b->fb_mask[r->src] & 8u)) {
+            b->fb_mask[r->src] |= 8u;
+            b->fb_seen++;
+        }
+    }
     if (r->src == (int32_t)b->host_node && r->id == 0u) {
         b->sync_delivered = 1u;
         b->fb_seen = 0u;
         memset(b->fb_mask, 0, sizeof b->fb_mask);
+        b->syncs++;
+        b->sync_len = r->len < sizeof b->sync_data ? r->len : (uint8_t)sizeof b->sync_data;
+        memcpy(b->sync_data, r->data, b->sync_len);
     }
     b->drive_rejects += (uint32_t)b->adh_rx_all(r->id, r->data, r->len, r->flags);
 }

@@ -105,6 +105,13 @@ typedef struct {
     uint32_t sync_delivered;
     uint32_t fb_seen;
     uint8_t fb_mask[SIMB_MAX_NODES];
+    /* sensor boards (nodes sens_first .. sens_first + sens_n - 1): their SensForce/SensImu frames count
+     * as feedback to the Sync like the drives' */
+    uint32_t sens_first;
+    uint32_t sens_n;
+    uint32_t syncs;         /* Sync frames from the host delivered so far */
+    uint8_t sync_len;       /* payload of the last one (the sensor boards echo its counter) */
+    uint8_t sync_data[8];
 } simb_bus_t;
 
 int simp_tick(simp_plant_t *pl, double t_s);

@@ -7,7 +7,7 @@
         ONLY inside a private network namespace (unshare -n; ip link set lo up;
         ip route add 224.0.0.0/4 dev lo): multicast on a normal network leaves the machine
     acceldrive sim run --rig biped3d --duration 2 [--video]
-        one process: the minimal host holds the start pose; bus log, plots, summary (and mp4)
+        one process: the minimal host holds the start pose; bus log, plots, summary (and an H.264 mp4)
     acceldrive sim rigs      the rigs shipped and their joints
 
 The simulator owns the clock (lockstep by default, --realtime to pace to the wall
@@ -54,7 +54,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         link = PythonCanLink.udp_multicast(args.group, args.port, fd=True)
         print(f"udp_multicast group: {args.group} port {args.port}", flush=True)
     opts = SimOptions(time_mode=TimeMode.REALTIME if args.realtime else TimeMode.LOCKSTEP,
-                      host_timeout_s=args.host_timeout, record_path=args.log, trace=False, progress=args.progress)
+                      host_timeout_s=args.host_timeout, record_path=args.log, trace=False, progress=args.progress,
+                      video_path=args.video)
     client = p.connect(p.DIRECT)
     sim = Simulator(rig, client, link, opts, faults)
     try:
@@ -81,10 +82,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a rig in one process with the minimal host holding the start pose (PD, Table 2.5 gains)."""
-    import pybullet as p
-
     from acceldrive.sim.harness import run_rig
-    from acceldrive.sim.plots import VideoWriter, time_series
+    from acceldrive.sim.plots import time_series
     from acceldrive.sim.sim import SimOptions, TimeMode
 
     loaded = _load_rig_and_faults(args)
@@ -98,20 +97,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     def hold(t, fb):
         return [args.kp * (q - f.pos_rad) - args.kv * f.vel_rad_s for q, f in zip(targets, fb)]
 
-    client = p.connect(p.DIRECT)
-    video = None
-    try:
-        if args.video:
-            video = VideoWriter.open(out / f"{rig.name}.mp4", client, tuple(rig.base_position_m))
-        opts = SimOptions(time_mode=TimeMode.REALTIME if args.realtime else TimeMode.LOCKSTEP, trace=True,
-                          progress=None if not args.no_progress else False)
-        res = run_rig(rig, hold, args.duration, options=opts, faults=faults, client=client,
-                      record_path=out / f"{rig.name}.{args.log_format}",
-                      on_chunk=(lambda sim: video.frame()) if video else None)
-    finally:
-        if video:
-            video.close()
-        p.disconnect(client)
+    video = out / f"{rig.name}.mp4" if args.video else None
+    opts = SimOptions(time_mode=TimeMode.REALTIME if args.realtime else TimeMode.LOCKSTEP, trace=True,
+                      progress=None if not args.no_progress else False, video_path=video)
+    res = run_rig(rig, hold, args.duration, options=opts, faults=faults,
+                  record_path=out / f"{rig.name}.{args.log_format}")
     tr = res.trace
     files = [time_series(out / "joints.png", tr["t_s"], {j.name: tr["pos_rad"][:, i] for i, j in enumerate(rig.joints)},
                          "joint position [rad or m]", f"{rig.name}: holding the start pose")]
@@ -151,6 +141,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     sv.add_argument("--host-timeout", type=float, default=2.0, help="lockstep wait for a host batch, s")
     sv.add_argument("--wait-host", type=float, default=30.0, help="slcan: wait this long for the host to open")
     sv.add_argument("--log", type=Path, default=None, help="bus log (.blf or candump .log)")
+    sv.add_argument("--video", type=Path, default=None, help="H.264 mp4 of the run (25 frames per simulated s)")
     sv.add_argument("--summary", type=Path, default=None, help="JSON run summary")
     sv.add_argument("--faults", type=Path, default=None, help="fault schedule TOML ([[fault]] tables)")
     sv.add_argument("--group", default=MULTICAST_GROUP, help="udp_multicast IPv4 group")
@@ -164,7 +155,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     rn.add_argument("--kp", type=float, default=900.0, help="host PD position gain, 1/s^2 (Table 2.5)")
     rn.add_argument("--kv", type=float, default=60.0, help="host PD velocity gain, 1/s (Table 2.5)")
     rn.add_argument("--faults", type=Path, default=None, help="fault schedule TOML ([[fault]] tables)")
-    rn.add_argument("--video", action="store_true", help="also write an mp4 (needs OpenCV)")
+    rn.add_argument("--video", action="store_true", help="also write OUT/<rig>.mp4 (H.264, 25 frames per simulated s)")
     rn.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
     rn.add_argument("--log-format", choices=("blf", "log"), default="blf")
     rn.add_argument("--no-progress", action="store_true")

@@ -89,8 +89,10 @@ def flywheel_law(spec: FlywheelSpec):
 
 
 def run_flywheel(method: str, g_rad_s: float, spec: FlywheelSpec | None = None, *, rig: Rig | None = None,
-                 record_path: Path | None = None, progress: bool | None = None) -> tuple[dict[str, Any], RunResult]:
-    """One run of 5.9.1 with velocity method ``method`` and G_v = G_dis = ``g_rad_s``; (metrics, result)."""
+                 record_path: Path | None = None, progress: bool | None = None,
+                 video_path: Path | None = None) -> tuple[dict[str, Any], RunResult]:
+    """One run of 5.9.1 with velocity method ``method`` and G_v = G_dis = ``g_rad_s``; (metrics, result).
+    ``video_path``: also an H.264 mp4 of the run (SimOptions.video_path)."""
     rig = rig or load_rig("flywheel")
     spec = spec or FlywheelSpec.from_rig(rig)
     faults = FaultSchedule([Fault("disturbance", spec.disturbance_start_s, spec.disturbance_duration_s, joint=0,
@@ -98,7 +100,7 @@ def run_flywheel(method: str, g_rad_s: float, spec: FlywheelSpec | None = None, 
     # set over the bus by the host, as an operator would: velocity method and both cutoffs
     params = {rig.joints[0].node: {"vel_method": VEL_METHODS[method], "vel_filter_cutoff_rad_s": g_rad_s,
                                    "dob_cutoff_rad_s": g_rad_s}}
-    opts = SimOptions(trace=True, trace_fast=True, progress=progress)
+    opts = SimOptions(trace=True, trace_fast=True, progress=progress, video_path=video_path)
     res = run_rig(rig, flywheel_law(spec), spec.duration_s, options=opts, faults=faults, params=params,
                   record_path=record_path)
     return flywheel_metrics(res, spec, rig), res
@@ -165,9 +167,12 @@ def bilateral_law(kp_1_s2: float = 400.0, kv_1_s: float = 40.0, kf: float = 1.0)
     return law
 
 
-def run_bilateral(duration_s: float = 2.0, record_path: Path | None = None) -> tuple[dict[str, Any], RunResult]:
+def run_bilateral(duration_s: float = 2.0, record_path: Path | None = None,
+                  video_path: Path | None = None) -> tuple[dict[str, Any], RunResult]:
+    """The bilateral pair under ``bilateral_law``; ``video_path``: also an H.264 mp4 of the run."""
     rig = load_rig("bilateral")
-    res = run_rig(rig, bilateral_law(), duration_s, options=SimOptions(trace=True, progress=False),
+    res = run_rig(rig, bilateral_law(), duration_s, options=SimOptions(trace=True, progress=False,
+                                                                       video_path=video_path),
                   record_path=record_path)
     tr = res.trace
     t, q = tr["t_s"], tr["pos_rad"]
@@ -183,24 +188,46 @@ def run_bilateral(duration_s: float = 2.0, record_path: Path | None = None) -> t
 
 
 # ---- force sensing (thesis 5.9.2) ----------------------------------------------------------------------------
+# Shaft micro-oscillation of 5.7.1 (assumption: the seed gives no size): 0.6 counts of the 8100 pulse/rev
+# encoder peak, 1.16e-4 rad at the motor = 3.5 urad at the joint, at 230 Hz - enough to toggle one edge of the
+# coarse encoder wherever the arm comes to rest (peak-to-peak 1.2 counts), 6 counts of the fine one.
+FS_MICRO_AMP_RAD = 0.6 * 2.0 * np.pi / (4 * 8100)
+FS_MICRO_FREQ_HZ = 230.0
+# A_max of eq. 5.42-5.49 for this experiment: the largest motor-side acceleration of the touching motion,
+# measured on the 81000 pulse/rev run (0.3-0.55 s, 1 ms differences): 25 rad/s^2 -> n_opt = 28 samples at
+# 8100 pulses/rev. The bilateral rig's 2000 rad/s^2 (n_opt = 4) turned the S method's compulsory
+# measurement into a 4-sample M method between alterations during the slow approach.
+FS_MAX_ACC_RAD_S2 = 25.0
+
+
 def run_force_sensing(method: str, pulses_per_rev: int, duration_s: float = 2.0,
-                      approach_rad_s: float = 0.1) -> dict[str, Any]:
+                      approach_rad_s: float = 0.1, *, micro_amp_rad: float = FS_MICRO_AMP_RAD,
+                      micro_freq_hz: float = FS_MICRO_FREQ_HZ, drive: dict[str, float] | None = None,
+                      cutoff_rad_s: float = 500.0) -> dict[str, Any]:
     """Thesis 5.9.2 on the bilateral rig's slave arm: compliance control moves it slowly into its post.
 
     The arm starts at 0.25 rad, its position command rises at ``approach_rad_s`` (a slow touching motion,
     where encoder quantisation matters) to 0.45 rad at 2 s; the post stops it at about 0.28 rad. Impedance
     law: J a = J (kp e - kv v) - F_reac, so at rest it presses with F = J kp e (0.00535 x 400 x 0.17 = 0.36 N m).
-    Reported, joint side: the reaction-torque estimate's noise during the slow approach [0.35, 0.55) s
-    (deviation from its 20 ms moving average) and its mean and spread while pressing (last 0.5 s).
-    The seed compares an 8100 pulse/rev encoder under S and M with M on 81000 pulses/rev."""
+    ``micro_amp_rad`` (motor side, at ``micro_freq_hz``): the shaft's minute oscillation (5.7.1: "mainly due
+    to the noise in motor input current"), the same physical motion whatever the encoder. ``drive``: drive
+    parameters over the experiment's (e.g. vel_s_min_window_samples); observer, reaction and velocity
+    filter cut-offs ``cutoff_rad_s``.
+    Reported, joint side, noise = deviation from the 20 ms moving average (what is above ~50 Hz):
+    during the slow approach [0.35, 0.55) s (``reac_noise_moving_Nm``) and while pressing, the last 0.5 s
+    but its last 20 ms (``reac_noise_pressing_Nm``: the thesis's Fig. 5-25 compares the force while pressing); and the mean
+    and spread while pressing. The seed compares an 8100 pulse/rev encoder under S and M with M on 81000."""
     rig = load_rig("bilateral")
     joints = []
     for j in rig.joints:
-        enc = replace(j.encoder, pulses_per_rev=pulses_per_rev)
-        drive = dict(j.drive, enc_counts_per_rev=enc.counts_per_rev, vel_method=VEL_METHODS[method],
-                     dob_cutoff_rad_s=500.0, reac_cutoff_rad_s=500.0, vel_filter_cutoff_rad_s=500.0)
+        enc = replace(j.encoder, pulses_per_rev=pulses_per_rev, micro_amp_rad=micro_amp_rad,
+                      micro_freq_hz=micro_freq_hz if micro_amp_rad else 0.0)
+        params = dict(j.drive, enc_counts_per_rev=enc.counts_per_rev, vel_method=VEL_METHODS[method],
+                      dob_cutoff_rad_s=cutoff_rad_s, reac_cutoff_rad_s=cutoff_rad_s,
+                      vel_filter_cutoff_rad_s=cutoff_rad_s, max_acc_rad_s2=FS_MAX_ACC_RAD_S2)
+        params.update(drive or {})
         start = 0.25 if j.name == "slave_joint" else 0.0
-        joints.append(replace(j, encoder=enc, drive=drive, initial_pos_rad=start))
+        joints.append(replace(j, encoder=enc, drive=params, initial_pos_rad=start))
     rig = replace(rig, joints=tuple(joints), external_forces=())
 
     def press(t: float, fb: list[JointFeedback]) -> list[float]:
@@ -216,10 +243,12 @@ def run_force_sensing(method: str, pulses_per_rev: int, duration_s: float = 2.0,
     reac_all = tr["drive_tau_reac_Nm"][:, 1] * BILAT_GEAR
     moving = (t >= 0.35) & (t < 0.55)
     win = t > duration_s - 0.5
-    k = 20
-    smooth = np.convolve(reac_all, np.ones(k) / k, mode="same")
-    return {"method": method, "pulses_per_rev": pulses_per_rev,
-            "reac_noise_moving_Nm": float(np.std((reac_all - smooth)[moving])),
+    k = 20  # host cycles: 20 ms
+    hf = reac_all - np.convolve(reac_all, np.ones(k) / k, mode="same")
+    pressing = win & (t < t[-1] - k * rig.host_period_s)  # the moving average is not defined near the end
+    return {"method": method, "pulses_per_rev": pulses_per_rev, "micro_amp_rad": micro_amp_rad,
+            "reac_noise_moving_Nm": float(np.std(hf[moving])),
+            "reac_noise_pressing_Nm": float(np.std(hf[pressing])),
             "approach_vel_rad_s": float(tr["vel_rad_s"][moving, 1].mean()),
             "reac_mean_pressing_Nm": float(reac_all[win].mean()), "reac_std_pressing_Nm": float(reac_all[win].std()),
             "applied_pressing_Nm": float(tr["tau_joint_Nm"][win, 1].mean()),

@@ -23,7 +23,7 @@ import pybullet as p
 from acceldrive.sim.bus import BusMode
 from acceldrive.sim.faults import FaultSchedule
 from acceldrive.sim.hostlink import PipeLink, PythonCanLink
-from acceldrive.sim.minihost import ControlLaw, HostJoint, MiniHost
+from acceldrive.sim.minihost import ControlLaw, HostJoint, MiniHost, SensorFeedback
 from acceldrive.sim.rig import Rig
 from acceldrive.sim.sim import CycleOrder, SimOptions, Simulator, TimeMode
 
@@ -53,7 +53,8 @@ def run_rig(rig: Rig, law: ControlLaw, duration_s: float, *, options: SimOptions
             faults: FaultSchedule | None = None, params: dict[int, dict[str, float]] | None = None,
             record_path: Path | None = None, host_start_s: float = 0.0, client: int | None = None,
             host_silent_after_s: float | None = None, link: str = "pipe", host: str = "inline",
-            on_chunk: Callable[[Simulator], None] | None = None, chunk_s: float = 0.04) -> RunResult:
+            on_chunk: Callable[[Simulator], None] | None = None, chunk_s: float = 0.04,
+            sensors: SensorFeedback | None = None) -> RunResult:
     """Run ``rig`` for ``duration_s`` with a MiniHost applying ``law``; return summary, trace and parts.
 
     ``host``: "inline" (default) runs the host's cycle in the simulator's thread right after each
@@ -61,6 +62,9 @@ def run_rig(rig: Rig, law: ControlLaw, duration_s: float, *, options: SimOptions
     waiting for frames like a separate process would. Both give the same frames.
 
     ``on_chunk``: called with the simulator every ``chunk_s`` of simulated time (video frames).
+    ``sensors``: where the host keeps the sensor boards' decoded frames (minihost.SensorFeedback; a law reads
+    it through its closure); default a new one, at ``result.host.sensors``. Its ``expected`` nodes default
+    to the rig's boards (the host waits for them with the drives' feedback).
     ``host_silent_after_s``: the host process itself stops sending (no Sync, nothing) at that time;
     the simulator then times out each cycle (reported) and the drives run their safe action.
     """
@@ -81,8 +85,12 @@ def run_rig(rig: Rig, law: ControlLaw, duration_s: float, *, options: SimOptions
         raise ValueError(f"link {link!r}: 'pipe' or 'virtual'")
     sim = Simulator(rig, client, sim_link, opts, faults)
     feedback_order = opts.time_mode is TimeMode.LOCKSTEP and opts.cycle_order is CycleOrder.FEEDBACK
+    if sensors is None:
+        sensors = SensorFeedback()
+    if not sensors.expected:
+        sensors.expected = tuple(sim.boards.nodes)
     mini = MiniHost(host_bus, host_joints(rig), rig.host_period_s, rig.bus.mode is BusMode.FD, law, params=params,
-                    start_s=host_start_s, refs_after_feedback=feedback_order)
+                    start_s=host_start_s, refs_after_feedback=feedback_order, sensors=sensors)
     n_cycles = int(round(duration_s / rig.host_period_s))
     if host_silent_after_s is not None:
         n_cycles = int(round(host_silent_after_s / rig.host_period_s))

@@ -34,113 +34,14 @@ from typing import Callable
 
 import can
 
-from acceldrive.protocol import (COUNTER_MODULO, PARAMS, PROTOCOL, REF_FORMS, Decoded, ProtocolError, e2e_crc,
-                                 pack_param_value, round_half_away, unwrap_counts)
+from acceldrive.protocol import (COUNTER_MODULO, PARAMS, PROTOCOL, Decoded, ProtocolError, pack_param_value,
+                                 unwrap_counts)
+from acceldrive.protocol.fast import FastFeedbackDecoder, FastRefEncoder
 
 
-DRIVE_TO_HOST = ("FbMotion", "FbTorque", "FbFd", "CommandAck", "Heartbeat", "Identity", "ParamResp")
-FAST_MESSAGES = ("FbFd", "FbMotion", "FbTorque")
-
-
-class FastFeedbackDecoder:
-    """Decoder of the feedback frames, generated at start from the DBC's signal layout (start bit, length,
-    sign, scale, offset, limits of every signal of FAST_MESSAGES, all little-endian): one int.from_bytes
-    and unrolled shifts per frame instead of cantools. It gives the very ``Decoded`` of acceldrive.protocol
-    (tests/sim/test_fast_decode.py checks them equal); a frame it does not handle exactly (other ids,
-    wrong length, a raw value outside the DBC limits) goes to ``PROTOCOL.decode_frame``, so errors are
-    the protocol's own exceptions."""
-
-    def __init__(self) -> None:
-        self._by_base: dict[int, tuple[str, int, Callable[[int], dict | None]]] = {}
-        for name in FAST_MESSAGES:
-            m = PROTOCOL.db.get_message_by_name(name)
-            lines = ["def _dec(v):"]
-            items = []
-            for i, sg in enumerate(m.signals):
-                if sg.byte_order != "little_endian":
-                    raise ValueError(f"{name}.{sg.name}: big-endian signals have no fast path")
-                scale, offset = float(sg.scale), float(sg.offset)
-                lo = round(sg.minimum / scale - offset / scale)
-                hi = round(sg.maximum / scale - offset / scale)
-                lines.append(f"    r{i} = (v >> {sg.start}) & {(1 << sg.length) - 1}")
-                if sg.is_signed:
-                    lines.append(f"    if r{i} & {1 << (sg.length - 1)}: r{i} -= {1 << sg.length}")
-                lines.append(f"    if r{i} < {lo} or r{i} > {hi}: return None")
-                scaled = not (scale == 1 and offset == 0)
-                items.append(f"{sg.name!r}: r{i} * {scale!r} + {offset!r}" if scaled else f"{sg.name!r}: r{i}")
-            lines.append("    return {" + ", ".join(items) + "}")
-            ns: dict = {}
-            exec("\n".join(lines), ns)  # noqa: S102 - source built above from the DBC's numbers only
-            self._by_base[PROTOCOL.frame_id(name, 0)] = (name, m.length, ns["_dec"])
-
-    def decode(self, msg: can.Message) -> Decoded:
-        cid = msg.arbitration_id
-        entry = self._by_base.get(cid & ~0x1F) if not msg.is_extended_id else None
-        if entry is None or len(msg.data) != entry[1]:
-            return PROTOCOL.decode_frame(msg)
-        values = entry[2](int.from_bytes(msg.data, "little"))
-        if values is None:
-            return PROTOCOL.decode_frame(msg)  # raises the protocol's ValueOutOfRange
-        return Decoded(entry[0], cid & 0x1F, values, cid)
-
-
-class FastRefEncoder:
-    """AccRef frames from the DBC's slot layout (int16 slots, scale, limits), with the protocol's own
-    rounding (round_half_away) and E2E CRC (e2e_crc): the bytes of ``PROTOCOL.make_accref``
-    (tests/sim/test_fast_decode.py checks them equal), without cantools per frame."""
-
-    def __init__(self) -> None:
-        self._forms: dict[str, tuple] = {}
-        for form in REF_FORMS:
-            m = PROTOCOL.db.get_message_by_name(form)
-            sig = {sg.name: sg for sg in m.signals}
-            slots = sorted((sg for sg in m.signals if sg.name.startswith("AccRef")), key=lambda sg: int(sg.name[6:]))
-            cnt = sig["E2eCounter"]
-            s0 = slots[0]
-            ok = (all(sg.length == 16 and sg.is_signed and sg.start % 8 == 0 and sg.byte_order == "little_endian"
-                      and sg.offset == 0 and sg.scale == s0.scale for sg in slots)
-                  and cnt.start == 8 and cnt.length == 4 and sig["E2eCrc"].start == 0)
-            if not ok:
-                raise ValueError(f"{form}: layout without a fast path")
-            scale = float(s0.scale)
-            lo, hi = round(s0.minimum / scale), round(s0.maximum / scale)
-            self._forms[form] = (m.length, [sg.start // 8 for sg in slots], scale, lo, hi, PROTOCOL.is_fd(form))
-        sync = PROTOCOL.db.get_message_by_name("Sync")
-        sig = {sg.name: sg for sg in sync.signals}
-        fields = [sig["SyncCounter"], sig["HostTime"]]
-        if len(sync.signals) != 2 or any(sg.byte_order != "little_endian" or sg.is_signed or sg.scale != 1
-                                         or sg.offset != 0 for sg in fields):
-            raise ValueError("Sync: layout without a fast path")
-        self._sync_starts = [sg.start for sg in fields]
-        self._sync_masks = [(1 << sg.length) - 1 for sg in fields]
-        self._sync_len, self._sync_id, self._sync_fd = sync.length, PROTOCOL.frame_id("Sync"), PROTOCOL.is_fd("Sync")
-
-    def make_sync(self, counter: int, host_time_us: int, fd_bus: bool) -> can.Message:
-        """The bytes of ``PROTOCOL.make_sync`` from the DBC's Sync layout (unscaled little-endian fields)."""
-        v = 0
-        values = (counter & 0xFFFF, host_time_us & 0xFFFFFFFF)
-        for start, mask, value in zip(self._sync_starts, self._sync_masks, values):
-            v |= (value & mask) << start
-        fd = self._sync_fd or fd_bus
-        return can.Message(arbitration_id=self._sync_id, data=v.to_bytes(self._sync_len, "little"),
-                           is_extended_id=False, is_fd=fd, bitrate_switch=fd)
-
-    def make_accref(self, group: int, acc_rad_s2: list[float], counter: int, fd_bus: bool) -> can.Message:
-        form = PROTOCOL.smallest_ref_form(len(acc_rad_s2), fd_bus)
-        length, offsets, scale, lo, hi, form_fd = self._forms[form]
-        if not 0 <= counter < COUNTER_MODULO:
-            raise ProtocolError(f"E2E counter {counter} outside 0..{COUNTER_MODULO - 1}")
-        data = bytearray(length)
-        data[1] = counter
-        for off, a in zip(offsets, acc_rad_s2):
-            a = float(a)
-            r = 0 if a != a else round_half_away(a / scale)  # NaN: 0, as the codec
-            r = lo if r < lo else hi if r > hi else r
-            data[off:off + 2] = (r & 0xFFFF).to_bytes(2, "little")
-        cid = PROTOCOL.frame_id(form, group)
-        data[0] = e2e_crc(cid, data)
-        fd = form_fd or fd_bus
-        return can.Message(arbitration_id=cid, data=bytes(data), is_extended_id=False, is_fd=fd, bitrate_switch=fd)
+DRIVE_TO_HOST = ("FbMotion", "FbTorque", "FbFd", "CommandAck", "Heartbeat", "Identity", "ParamResp", "SensForce",
+                 "SensImu")
+SENSOR_MESSAGES = ("SensForce", "SensImu")
 
 
 @dataclass
@@ -175,6 +76,59 @@ ControlLaw = Callable[[float, list[JointFeedback]], list[float]]
 
 
 @dataclass
+class SensorReading:
+    """The last frame of one sensor board (SensForce or SensImu, protocol v1.1), decoded."""
+
+    node: int
+    name: str = ""  # "SensForce" | "SensImu"
+    values: dict[str, float | int] = field(default_factory=dict)
+    echo: int = -1  # its SyncEcho
+    frames: int = 0
+
+
+class SensorFeedback:
+    """What the host knows from the sensor boards: the last decoded frame of each, by node.
+
+    A control law reads it through its closure: make one, use it in the law, pass it to the MiniHost
+    (``run_rig(..., sensors=...)``). When the law runs for cycle k (FEEDBACK order), the boards' frames
+    answering Sync k are in it if they reached the host by then (``fresh(node, k)``); ``expected`` nodes
+    are waited for with the drives' feedback."""
+
+    def __init__(self, expected: tuple[int, ...] = ()) -> None:
+        self.expected = tuple(expected)
+        self.boards: dict[int, SensorReading] = {}
+
+    def update(self, d: Decoded) -> None:
+        r = self.boards.get(d.node)
+        if r is None:
+            r = self.boards[d.node] = SensorReading(d.node)
+        r.name, r.values, r.echo = d.name, d.values, int(d.values["SyncEcho"])
+        r.frames += 1
+
+    def fresh(self, node: int, cycle: int) -> bool:
+        """Whether node's last frame answers Sync ``cycle``."""
+        r = self.boards.get(node)
+        return r is not None and r.echo == cycle & 0xFF
+
+    def forces_N(self, node: int) -> list[float]:
+        """Force0..Force3 (N) of force board ``node`` (zeros before its first frame)."""
+        r = self.boards.get(node)
+        return [float(r.values[f"Force{i}"]) for i in range(4)] if r is not None else [0.0] * 4
+
+    def saturated(self, node: int) -> bool:
+        r = self.boards.get(node)
+        return r is not None and bool(r.values["StSaturated"])
+
+    def attitude(self, node: int) -> tuple[float, float, float, float]:
+        """(roll rad, pitch rad, roll rate rad/s, pitch rate rad/s) of IMU board ``node`` (zeros before its first)."""
+        r = self.boards.get(node)
+        if r is None:
+            return (0.0, 0.0, 0.0, 0.0)
+        v = r.values
+        return (float(v["Roll"]), float(v["Pitch"]), float(v["RollRate"]), float(v["PitchRate"]))
+
+
+@dataclass
 class HostJoint:
     node: int
     group: int
@@ -188,11 +142,13 @@ class MiniHost:
     def __init__(self, bus: can.BusABC, joints: list[HostJoint], period_s: float, fd_bus: bool, law: ControlLaw,
                  params: dict[int, dict[str, float]] | None = None, first_frame_timeout_s: float = 1.0,
                  rest_timeout_s: float = 0.01, filter_own: bool = False, start_s: float = 0.0,
-                 fast_decode: bool = True, refs_after_feedback: bool = False) -> None:
+                 fast_decode: bool = True, refs_after_feedback: bool = False,
+                 sensors: SensorFeedback | None = None) -> None:
         # True: a cycle is Sync(k), wait for Sync(k)'s feedback, then the references computed from it
         # (the simulator's CycleOrder.FEEDBACK, a real bus); False: Sync(k) and references in one batch
         self.refs_after_feedback = refs_after_feedback
         self.bus = bus
+        self.sensors = sensors if sensors is not None else SensorFeedback()  # the sensor boards' frames
         # feedback through the DBC-built fast decoder (same values); False: acceldrive.protocol for all
         self._decode = FastFeedbackDecoder().decode if fast_decode else PROTOCOL.decode_frame
         self._ref_encoder = FastRefEncoder() if fast_decode else None
@@ -309,6 +265,8 @@ class MiniHost:
             fb.status = v  # the St* bits among the decoded values
             if d.name == "FbTorque":
                 fb.echo_t = int(v["SyncEchoT"])
+        elif d.name in SENSOR_MESSAGES:
+            self.sensors.update(d)
         elif d.name == "ParamResp":
             key = (d.node, int(v["PsId"]))
             self._pending_params.discard(key)
@@ -328,7 +286,7 @@ class MiniHost:
         for fb in self.fb:
             if fb.echo != echo or (not self.fd and fb.echo_t != echo):
                 return False
-        return True
+        return all(self.sensors.fresh(node, echo) for node in self.sensors.expected)
 
     def _wait_feedback(self) -> None:
         """Every drive answers every Sync (drv.c: in every state but Boot and Bootloader)."""

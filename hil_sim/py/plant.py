@@ -253,6 +253,10 @@ class CBus:
     def drive_rejects(self) -> int:
         return int(self._b.drive_rejects)
 
+    def last_sync(self) -> bytes:
+        """Payload of the last Sync the bus delivered (``_b.syncs`` counts them)."""
+        return self._buffer(self._b.sync_data, self._b.sync_len)[:]
+
     def feedback_seen(self) -> int:
         return int(self._b.fb_seen) if self._b.sync_delivered else -1
 

@@ -1,9 +1,4 @@
-"""PNG figures of a run (matplotlib, Agg backend: no display needed) and an optional mp4.
-
-Video: pybullet's ER_TINY_RENDERER (no OpenGL) frames written by OpenCV's
-mp4v encoder when OpenCV is installed; without it ``write_video`` returns None
-and says why.
-"""
+"""PNG figures of a run (matplotlib, Agg backend: no display needed). The mp4 is video.py."""
 
 from __future__ import annotations
 
@@ -107,40 +102,3 @@ def time_series(path: Path, t: np.ndarray, series: dict[str, np.ndarray], ylabel
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-class VideoWriter:
-    """mp4 frames from pybullet's ER_TINY_RENDERER (no OpenGL); needs OpenCV (opencv-python-headless).
-
-    ``VideoWriter.open(path, client, target)`` returns None (and says why) when OpenCV is missing."""
-
-    def __init__(self, writer, client: int, view, proj, size: tuple[int, int]) -> None:
-        self._w, self.client, self.view, self.proj, self.size = writer, client, view, proj, size
-        self.frames = 0
-
-    @classmethod
-    def open(cls, path: Path, client: int, target: tuple[float, float, float], fps: int = 25,
-             size: tuple[int, int] = (640, 480), distance_m: float = 1.5) -> "VideoWriter | None":
-        try:
-            import cv2
-        except ImportError:
-            print("video: OpenCV (opencv-python-headless) is not installed; no mp4 written")
-            return None
-        import pybullet as p
-        w, h = size
-        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-        view = p.computeViewMatrixFromYawPitchRoll(target, distance_m, 45, -25, 0, 2, physicsClientId=client)
-        proj = p.computeProjectionMatrixFOV(60, w / h, 0.05, 20, physicsClientId=client)
-        return cls(writer, client, view, proj, size)
-
-    def frame(self) -> None:
-        import pybullet as p
-        w, h = self.size
-        img = p.getCameraImage(w, h, self.view, self.proj, renderer=p.ER_TINY_RENDERER, shadow=0,
-                               physicsClientId=self.client)
-        rgb = np.reshape(np.asarray(img[2], dtype=np.uint8), (h, w, 4))[:, :, :3]
-        self._w.write(rgb[:, :, ::-1].copy())
-        self.frames += 1
-
-    def close(self) -> None:
-        self._w.release()

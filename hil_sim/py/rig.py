@@ -156,6 +156,19 @@ class ForceSensorConfig:
     link: str
     points_m: tuple[tuple[float, float, float], ...]  # sensor positions in the link frame
     labels: tuple[str, ...]
+    node: int | None = None  # sensor board on the bus (SensForce 0x160 | node, one per SYNC); None = truth only
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """An attitude sensor board on a link: SensImu (0x180 | node) once per SYNC."""
+
+    node: int
+    link: str
+
+
+SENSOR_NODES = range(20, 30)  # protocol v1.1: sensor boards 20..29, drives 1..19
+SENSOR_MAX_POINTS = 4  # SensForce carries Force0..Force3
 
 
 @dataclass(frozen=True)
@@ -205,6 +218,7 @@ class Rig:
     terrain: tuple[TerrainConfig, ...] = ()
     external_forces: tuple[ExternalForceConfig, ...] = ()
     impulses: tuple[ImpulseConfig, ...] = ()
+    imu: ImuConfig | None = None
     seed: int = 0
     doc: str = ""
     extra: dict[str, Any] = field(default_factory=dict)  # [experiment] table, free-form
@@ -448,8 +462,20 @@ def load_rig(name_or_path: str | Path, overrides: dict[str, dict[str, float]] | 
         labels = st.get("labels", [f"p{i}" for i in range(len(points))])
         if not isinstance(labels, list) or len(labels) != len(points):
             raise RigError(f"{st.where('labels')}: expected {len(points)} labels")
-        sensors.append(ForceSensorConfig(st.str("name"), link, points, tuple(str(x) for x in labels)))
+        if len(points) not in (1, 2, SENSOR_MAX_POINTS):
+            raise RigError(f"{st.where('points_m')}: 1, 2 (heel, toe) or {SENSOR_MAX_POINTS} (corners) points, "
+                           f"got {len(points)}")
+        node = _sensor_node(st, nodes)
+        sensors.append(ForceSensorConfig(st.str("name"), link, points, tuple(str(x) for x in labels), node))
         st.finish()
+    imu = None
+    if "imu" in top.data:
+        it = top.sub("imu")
+        link = it.str("link")
+        if link not in urdf.links:
+            raise RigError(f"{it.where('link')}: {link!r} is not a link of {urdf_path.name} (links: {sorted(urdf.links)})")
+        imu = ImuConfig(_sensor_node(it, nodes, required=True), link)
+        it.finish()
 
     terrain = []
     for tt in top.items("terrain"):
@@ -499,4 +525,16 @@ def load_rig(name_or_path: str | Path, overrides: dict[str, dict[str, float]] | 
     return Rig(name=name, toml_path=path, urdf_path=urdf_path, fixed_base=fixed_base, base_position_m=base_pos,
                base_rpy_rad=base_rpy, physics=physics, host_period_s=host_period_s, bus=bus, joints=tuple(final),
                force_sensors=tuple(sensors), terrain=tuple(terrain), external_forces=tuple(forces),
-               impulses=tuple(impulses), seed=seed, doc=docstr, extra=extra)
+               impulses=tuple(impulses), imu=imu, seed=seed, doc=docstr, extra=extra)
+
+
+def _sensor_node(t: _Table, taken: list[int], required: bool = False) -> int | None:
+    """A sensor board's bus node (``node`` of the table): in SENSOR_NODES, not used by a drive or another
+    board (``taken``, appended to)."""
+    if "node" not in t.data and not required:
+        return None
+    node = t.num("node", integer=True, lo=SENSOR_NODES.start, hi=SENSOR_NODES.stop - 1)
+    if node in taken:
+        raise RigError(f"{t.where('node')}: node {node} is already used on this bus (used: {sorted(taken)})")
+    taken.append(node)
+    return node

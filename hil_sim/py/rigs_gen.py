@@ -17,6 +17,17 @@ Assumptions beyond the tables (the seed does not give them):
 * bilateral arms: a slender rod of 0.16 m (Table 3.1) whose inertia about the
   joint plus the reflected rotor (rig TOML) is the table's 0.00535 kg m^2 at the
   reducer output; horizontal plane (joint axis vertical), as in the seed.
+* two-arm grasp (4.5.4, "the experimental system shown in Fig. 3-12", Table 4.3 =
+  Table 3.1): the bilateral rig's two arms side by side, bases 0.06 m apart along y,
+  both pointing along +x, so equal angles move both tips the same way (the sum
+  coordinate [1, 1] carries the load) and opposite angles close or open the gap
+  (the grasp coordinate [1, -1]); a 0.1 kg load of 0.02 x 0.04 x 0.03 m between the
+  tips (x = 0.14..0.16 m), 2.5 mm from each arm at zero angle, sliding along y on a
+  frictionless prismatic joint (the seed gives neither the load nor the spacing).
+  The load is soft: contact stiffness 1000 N/m and damping 20 N.s/m (about 22 N.m/rad
+  at the 0.15 m contact radius, the numpy-plant test's 20 N.m/rad).  With pybullet's
+  rigid contact the inertia manipulation (K_f = 1.5) on [1, -1] chattered while the hand
+  pinched (contact force 0 to 27 N, |f_1 - f_2| peak-to-peak 19 N.m, grasp lost).
 * linear robots: 0.08 m cubes of 2.0 kg, loads 0.06 m cubes of 0.5 kg (Table 4.2),
   all on one rail along x; linear4 travels +-1 m, linear4_long +-10 m (for 2 m/s).
 * 3-D biped: Table 2.1 masses and centre-of-gravity offsets; hip spacing 0.18 m,
@@ -60,6 +71,12 @@ def link(name: str, mass: float = 0.0, com: tuple[float, float, float] = (0, 0, 
         out.append(s)
     out.append("  </link>")
     return "\n".join(out)
+
+
+def soft_contact(stiffness_N_m: float, damping_N_s_m: float, lateral_friction: float = 0.5) -> str:
+    """pybullet's URDF <contact> extension: a compliant contact (spring and damper) for this link."""
+    return (f'    <contact><lateral_friction value="{_f(lateral_friction)}"/><stiffness value="{_f(stiffness_N_m)}"/>'
+            f'<damping value="{_f(damping_N_s_m)}"/></contact>')
 
 
 def box_shape(size: tuple[float, float, float], xyz: tuple[float, float, float] = (0, 0, 0), collide: bool = True,
@@ -134,6 +151,34 @@ def bilateral(rotor_reflected_kgm2: float) -> str:
                         box_shape((0.01, 0.01, 0.03), (length, 0, 0), rgba="0.9 0.2 0.2 1")]),
                   joint(f"{side}_joint", "revolute", f"{side}_base", f"{side}_arm", (0, 0, 0), (0, 0, 1), -1.6, 1.6)]
     return robot("bilateral", parts, "Bilateral pair of 1-DOF arms, thesis Table 3.1 (horizontal plane).")
+
+
+TWOARM_BASE_Y_M = 0.03  # arm 1 at -y, arm 2 at +y (assumption, see the docstring)
+TWOARM_LOAD = (0.1, (0.02, 0.04, 0.03), 0.15)  # kg, box size m, x of its centre (assumption)
+TWOARM_LOAD_CONTACT = (1000.0, 20.0)  # N/m, N.s/m: a soft load (assumption, see the docstring)
+
+
+def twoarm(rotor_reflected_kgm2: float) -> str:
+    """The two-arm grasp rig of 4.5.4: Table 4.3's arms (= the bilateral rig's) pinching a sliding load."""
+    total = 0.00535  # Table 4.3 MOI at reducer output shaft
+    i_link = total - rotor_reflected_kgm2
+    if i_link <= 0:
+        raise ValueError("reflected rotor inertia exceeds the arm's total inertia")
+    length = BILAT_ARM_M  # Table 4.3 arm length 0.16 m
+    m = 3 * i_link / (length * length)
+    i_c = m * length * length / 12
+    parts = [link("world", shapes=[box_shape((0.05, 0.3, 0.02), (0, 0, -0.05), collide=False)])]
+    for arm, y in (("arm_1", -TWOARM_BASE_Y_M), ("arm_2", TWOARM_BASE_Y_M)):
+        parts += [link(f"{arm}_base", 0.5, (0, 0, 0), box_inertia(0.5, 0.05, 0.05, 0.05),
+                       [box_shape((0.03, 0.03, 0.03), (0, 0, -0.03), collide=False)]),
+                  joint(f"{arm}_mount", "fixed", "world", f"{arm}_base", (0, y, 0), (0, 0, 1)),
+                  link(arm, m, (length / 2, 0, 0), (1e-6, i_c, i_c), [box_shape((length, 0.015, 0.015), (length / 2, 0, 0))]),
+                  joint(f"{arm}_joint", "revolute", f"{arm}_base", arm, (0, 0, 0), (0, 0, 1), -1.0, 1.0)]
+    lm, size, lx = TWOARM_LOAD
+    parts += [link("load", lm, (0, 0, 0), box_inertia(lm, *size),
+                   [box_shape(size, rgba="0.9 0.7 0.2 1"), soft_contact(*TWOARM_LOAD_CONTACT)]),
+              joint("load_joint", "prismatic", "world", "load", (lx, 0, 0), (0, 1, 0), -0.1, 0.1)]
+    return robot("twoarm", parts, "Two 1-DOF arms of thesis Table 4.3 pinching a sliding load (4.5.4, horizontal plane).")
 
 
 LINEAR_X = (-0.28, -0.2, -0.12, 0.12, 0.2, 0.28)  # robot1 load1 robot2 robot3 load2 robot4
@@ -234,11 +279,12 @@ def biped2d() -> str:
     return robot("biped2d", parts, "2-D 6-DOF biped, thesis Table 2.4, restrained to the sagittal plane.")
 
 
-BILAT_ROTOR_REFLECTED_KGM2 = 3.0e-6 * 33 ** 2  # must match rigs/bilateral.toml motor rotor_inertia and gear
+BILAT_ROTOR_REFLECTED_KGM2 = 3.0e-6 * 33 ** 2  # must match rigs/bilateral.toml and twoarm.toml motor rotor_inertia and gear
 
 
 def all_rigs() -> dict[str, str]:
     return {"flywheel.urdf": flywheel(), "bilateral.urdf": bilateral(BILAT_ROTOR_REFLECTED_KGM2),
+            "twoarm.urdf": twoarm(BILAT_ROTOR_REFLECTED_KGM2),
             "linear4.urdf": linear4(), "linear4_long.urdf": linear4_long(), "biped3d.urdf": biped3d(), "biped2d.urdf": biped2d()}
 
 

@@ -2,6 +2,9 @@
 
 One physics step (dt_s, default 100 us) is one fast tick of every drive:
 
+    0. sensor boards (sensors.py): if a Sync reached the drives during the last step, the boards sample
+       this state (contact forces, link attitude) and put their frames on the bus at this step's time -
+       the tick at which the drives take that Sync and sample their encoders
     1. joint states from pybullet (one getJointStates for all joints) -> encoder model -> counts
     2. drive core (one batched C call for all drives): counts -> current references
     3. frames the drives queued go on the bus at this step's time
@@ -85,6 +88,8 @@ from acceldrive.sim.motor import MotorBank
 from acceldrive.sim.plant import CBus, PlantC, cbus_supported
 from acceldrive.sim.plant import available as plant_available
 from acceldrive.sim.rig import Rig
+from acceldrive.sim.sensors import SensorBoards
+from acceldrive.sim.video import VideoRecorder
 from acceldrive.sim.world import PhysicsWorld
 
 _getJointStates = _pb.getJointStates
@@ -109,6 +114,7 @@ class CycleOrder(enum.Enum):
 
 
 FB_BASES = (0x140, 0x100, 0x120)  # FbFd, FbMotion, FbTorque (protocol v1 bases)
+SENS_BASES = (PROTOCOL.frame_id("SensForce", 0), PROTOCOL.frame_id("SensImu", 0))  # sensor boards (v1.1)
 
 
 @dataclass
@@ -136,6 +142,14 @@ class SimOptions:
     # t_k + this (s) at the latest (None: the end of the cycle); feedback later than that is published
     # at the next cycle's start
     feedback_deadline_s: float | None = None
+    # H.264 mp4 of the run (video.py): None = no video. A frame every 1/video_fps of simulated time, taken at
+    # host-cycle starts; the camera follows the robot's base, or the [imu] link when the rig has one
+    # (video_camera: VideoRecorder's distance_m, yaw_deg, pitch_deg, fov_deg, target_link; distance_m None = from
+    # the robot's size). Costs about 70 ms of wall time per 640x480 frame.
+    video_path: Path | None = None
+    video_fps: float = 25.0
+    video_size: tuple[int, int] = (640, 480)
+    video_camera: dict[str, float | None] = field(default_factory=dict)
 
 
 @dataclass
@@ -178,6 +192,12 @@ class Simulator:
         self.encoders = EncoderBank([j.encoder for j in rig.joints], gear, seed=rig.seed)
         self.motors = MotorBank([j.motor for j in rig.joints])
         self.drives = DriveEmulation(rig)
+        # sensor boards (sensors.py): bus nodes n + 2 .. (after the drives, the host and the foreign node)
+        self.boards = SensorBoards(rig, self.world, rig.bus.mode.value == "fd", n + 2, record=self.opt.trace)
+        n_bus = n + 2 + len(self.boards)
+        self._boards_on = len(self.boards) > 0
+        self._sens_syncs = 0  # C bus: Syncs the boards have answered
+        self._sens_sync: bytes | None = None  # bus.py: payload of a Sync delivered, not yet answered
         # encoder + drive tick + motor in one C call (plant.py); the numpy models otherwise
         self.plant: PlantC | None = None
         if self.opt.plant_c and plant_available():
@@ -185,7 +205,7 @@ class Simulator:
             self.motors.i_A = self.plant.i_A  # views the C writes every step (traces read them)
             self.motors.tau_motor_Nm = self.plant.tau_motor_Nm
             self.motors.tau_joint_Nm = self.plant.tau_joint_Nm
-        self.bus = CanBusModel(rig.bus, n + 2)
+        self.bus = CanBusModel(rig.bus, n_bus)
         self.host_node = n  # bus node index of the host adapter
         self.foreign_node = n + 1  # a third party on the bus (fault inject_frame)
         self._inject = [f for f in self.faults.faults if f.kind == "inject_frame"]
@@ -198,8 +218,10 @@ class Simulator:
         self.bus.frame_filter = self.faults.frame_filter()
         # the bus in C too (plant.CBus, stepped inside the plant's call) unless it needs bus.py (frame faults)
         self.cbus = False
-        if self.plant is not None and self.opt.bus_c and cbus_supported(rig.bus, n + 2, self.bus.frame_filter):
-            self.bus = CBus(rig.bus, n + 2, n, self.host_node)
+        if self.plant is not None and self.opt.bus_c and cbus_supported(rig.bus, n_bus, self.bus.frame_filter):
+            self.bus = CBus(rig.bus, n_bus, n, self.host_node)
+            self.bus._b.sens_first = n + 2
+            self.bus._b.sens_n = len(self.boards)
             self.cbus = True
         self.dt_ns = int(round(rig.physics.dt_s * 1e9))
         self.steps_per_cycle = rig.steps_per_host_cycle
@@ -213,6 +235,13 @@ class Simulator:
             path = Path(self.opt.record_path)
             path.parent.mkdir(parents=True, exist_ok=True)
             self._logger = can.Logger(str(path))
+        self.video: VideoRecorder | None = None
+        if self.opt.video_path is not None:
+            cam = dict(self.opt.video_camera)
+            if "target_link" not in cam and rig.imu is not None:  # the trunk, also where the base is fixed (biped2d)
+                cam["target_link"] = self.world.link_id(rig.imu.link)
+            self.video = VideoRecorder(client, self.opt.video_path, fps=self.opt.video_fps, size=self.opt.video_size,
+                                       target_body=self.world.body, **cam)
         # counters and latencies (ns) for the summary
         self.host_cycles = 0
         self.host_timeouts: list[int] = []  # host cycle numbers
@@ -227,6 +256,7 @@ class Simulator:
         self.tick_latency_ns: list[int] = []  # host frame submit -> first drive tick that sees it
         self.fault_log: list[dict[str, Any]] = []
         self.wall_s = 0.0
+        self.cpu_s = 0.0  # process CPU time in run() (an inline host included): robust to other load
         self._t_wall0: float | None = None
         self._ext = bool(rig.external_forces or rig.impulses)
         self._sensors = bool(rig.force_sensors)
@@ -238,7 +268,7 @@ class Simulator:
         self._fb_wait = False  # between Sync k on the bus and the references phase
         self._fb_sync_delivered = False
         self._fb_seen: set[tuple[int, int]] = set()
-        self._fb_need = n * (1 if rig.bus.mode.value == "fd" else 2)
+        self._fb_need = n * (1 if rig.bus.mode.value == "fd" else 2) + len(self.boards)
         self._fb_deadline_step = 0
         dl = self.opt.feedback_deadline_s
         self._fb_deadline_steps = (self.steps_per_cycle if dl is None
@@ -268,6 +298,7 @@ class Simulator:
             bar = tqdm(total=round(duration_s, 3), unit="s sim", leave=False,
                        bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]")
         t0 = time.perf_counter()
+        c0 = time.process_time()
         if self._t_wall0 is None:
             self._t_wall0 = t0
         if self.step_index == 0 and not self._powered:
@@ -280,6 +311,8 @@ class Simulator:
                 if self._fb_wait:
                     self._refs_phase()  # feedback incomplete at the end of the cycle
                 self._host_cycle()
+                if self.video is not None:
+                    self.video.maybe_capture(self.t_s)
                 if bar is not None and self.host_cycles % 100 == 0:
                     bar.update(round(self.t_s - bar.n, 3))
             step()
@@ -288,6 +321,7 @@ class Simulator:
         if self.cbus:
             self._drain()  # the log and the statistics have every frame delivered so far
         self.wall_s += time.perf_counter() - t0
+        self.cpu_s += time.process_time() - c0
         if bar is not None:
             bar.close()
         return self.summary()
@@ -296,6 +330,8 @@ class Simulator:
         if self._logger is not None:
             self._logger.stop()
             self._logger = None
+        if self.video is not None:
+            self.video.close()
 
     def _power_up(self) -> None:
         """Staggered drive boot before t = 0 with the shafts at rest; boot frames go on the bus at t = 0."""
@@ -328,6 +364,8 @@ class Simulator:
             self._apply_faults(k, t_s)
         if self._inject:
             self._inject_frames(t_ns)
+        if self._sens_sync is not None:
+            self._sensor_tick(t_ns)
         pos, vel = self.world.joint_state()
         counts = self.encoders.counts(pos, t_s)
         cur_ref = self.drives.step(counts)
@@ -362,6 +400,14 @@ class Simulator:
             pl.sync_faults()
         if self._inject:
             self._inject_frames(t_ns)
+        if self._boards_on:
+            if self.cbus:
+                b = self.bus._b
+                if b.syncs != self._sens_syncs:
+                    self._sens_syncs = b.syncs
+                    self._sens_sync = self.bus.last_sync()
+            if self._sens_sync is not None:
+                self._sensor_tick(t_ns)
         n = self.n
         pos, vel, _, _ = zip(*_getJointStates(world.body, world.driven, physicsClientId=world.client))
         pl.pos_p[0:n] = pos
@@ -393,6 +439,18 @@ class Simulator:
         if self.opt.trace and (k + 1) % self.steps_per_cycle == 0:
             self._record(t_next * 1e-9, pl.cur_ref_A)
 
+    def _sensor_tick(self, t_ns: int) -> None:
+        """The sensor boards answer the Sync delivered during the last step: this step's drive tick takes it
+        and samples the encoders on the state pybullet holds now; the boards sample that state too."""
+        if self.cbus:  # the C bus copies the bytes
+            flags = 3 if self.bus._fd else 0
+            for index, cid, data in self.boards.sample_raw(self._sens_sync, t_ns):
+                self.bus.submit_raw(index, cid, data, flags, t_ns)
+        else:
+            for index, msg in self.boards.sample(self._sens_sync, t_ns):
+                self.bus.submit(index, msg, t_ns)
+        self._sens_sync = None
+
     def _deliver(self, d: Delivery, t_next_ns: int) -> None:
         msg = d.msg
         if self._account(d.t_ns, d.submit_ns, d.src, msg.arbitration_id, msg.data, bool(msg.is_fd),
@@ -419,7 +477,7 @@ class Simulator:
         key = (src == self.host_node, src < self.n, cid)
         lat = self._lat_lists.get(key)
         if lat is None:
-            prefix = "h2d:" if key[0] else ("d2h:" if key[1] else "foreign:")
+            prefix = ("h2d:" if key[0] else "d2h:" if key[1] else "s2h:" if self.n + 2 <= src else "foreign:")
             lat = self.latency_ns.setdefault(prefix + self._name(cid), [])
             self._lat_lists[key] = lat
         lat.append(t_ns - submit_ns)
@@ -429,10 +487,14 @@ class Simulator:
                 if self._fb_sync_delivered and (cid & ~NODE_MASK) in FB_BASES:
                     self._fb_seen.add((src, cid & ~NODE_MASK))
                 return False  # a drive's frame: drives do not listen to each other
+            if self._fb_sync_delivered and src >= self.n + 2 and (cid & ~NODE_MASK) in SENS_BASES:
+                self._fb_seen.add((src, SENS_BASES[0]))  # a sensor board's answer to the Sync
             return True
         self.tick_latency_ns.append(t_next_ns - submit_ns)  # the drives take it before their next tick
         if cid == 0:
             self._fb_sync_delivered = True  # feedback from here on answers this Sync
+            if self._boards_on and not self.cbus:  # (the C bus keeps its own record of the Sync: _step_c)
+                self._sens_sync = bytes(data)
             self._fb_seen.clear()
             self._sync_tick_ns = t_next_ns  # the drives sample (measure) at this tick
             self._sync_published = False
@@ -722,8 +784,11 @@ class Simulator:
             "faults": self.fault_log,
             "drives": drives,
             "wall_s": round(self.wall_s, 3),
+            "cpu_s": round(self.cpu_s, 3),
             "real_time_factor": round(t_sim / self.wall_s, 3) if self.wall_s > 0 else None,
             "log": str(self.opt.record_path) if self.opt.record_path else None,
+            "video": ({"path": str(self.video.path), "frames": self.video.frames, "fps": self.video.fps}
+                      if self.video is not None else None),
         }
 
     def write_summary(self, path: Path, extra: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -90,6 +90,10 @@ class PhysicsWorld:
         self._zero = [0.0] * len(self.driven)
         self.ext_force_N = np.zeros(len(self._ext))  # last applied magnitudes, for the record
 
+    def link_id(self, name: str) -> int:
+        """pybullet link index of a URDF link name (-1: the base); RigError naming the rig file if unknown."""
+        return self._link(name)
+
     def _link(self, name: str) -> int:
         try:
             return self.link_index[name]
@@ -136,7 +140,7 @@ class PhysicsWorld:
     def apply_external(self, t_s: float) -> None:
         c = self.client
         for i, (f, link) in enumerate(self._ext):
-            mag = _force_profile(f.kind, f.amplitude_N, f.offset_N, f.freq_hz, f.start_s, f.duration_s, t_s)
+            mag = force_profile(f.kind, f.amplitude_N, f.offset_N, f.freq_hz, f.start_s, f.duration_s, t_s)
             self.ext_force_N[i] = mag
             if mag != 0.0:
                 pos = self._world_point(link, f.point_m)
@@ -162,10 +166,23 @@ class PhysicsWorld:
 
     def sensor_forces(self) -> np.ndarray:
         """Normal force (N) at every sensor point, all sensors concatenated."""
-        out = []
-        for s in self.sensors:
-            out.extend(s.read(self.body, self.client))
-        return np.array(out)
+        return np.array([f for forces in self.read_sensors() for f in forces])
+
+    def read_sensors(self) -> list[list[float]]:
+        """Normal force (N) at each sensor's points, per sensor: one contact query and one link-state query
+        for all sensors (the sensor boards call this every host cycle)."""
+        if not self.sensors:
+            return []
+        c = self.client
+        by_link: dict[int, list] = {}
+        for cp in p.getContactPoints(bodyA=self.body, physicsClientId=c):
+            by_link.setdefault(cp[3], []).append(cp)
+        links = [s.link for s in self.sensors if s.link in by_link]
+        poses = {}
+        if links:
+            states = p.getLinkStates(self.body, links, computeForwardKinematics=True, physicsClientId=c)
+            poses = {link: (st[4], st[5]) for link, st in zip(links, states)}
+        return [s.share(by_link.get(s.link, ()), poses.get(s.link)) for s in self.sensors]
 
     def sensor_labels(self) -> list[str]:
         return [f"{s.cfg.name}.{label}" for s in self.sensors for label in s.cfg.labels]
@@ -181,7 +198,7 @@ class PhysicsWorld:
         return p.getLinkState(self.body, link, computeForwardKinematics=True, physicsClientId=self.client)[4]
 
 
-def _force_profile(kind: str, amp: float, offset: float, freq: float, start: float, dur: float, t: float) -> float:
+def force_profile(kind: str, amp: float, offset: float, freq: float, start: float, dur: float, t: float) -> float:
     if t < start or t >= start + dur:
         return 0.0
     tau = t - start
@@ -196,45 +213,48 @@ def _force_profile(kind: str, amp: float, offset: float, freq: float, start: flo
 
 
 class _SensorModel:
+    """One force sensor's sharing of its link's contact forces (module doc); plain floats, no numpy per contact
+    (it runs every host cycle for the sensor boards: 3 boards cost ~160 us a cycle with numpy scalars)."""
+
     def __init__(self, cfg: ForceSensorConfig, link: int) -> None:
         self.cfg = cfg
         self.link = link
-        pts = np.array(cfg.points_m)
+        pts = [(float(x), float(y)) for x, y, _ in cfg.points_m]  # 1, 2 or 4 points (rig.py checks)
         self.pts = pts
-        if len(pts) not in (1, 2, 4):
-            raise RigError(f"force sensor {cfg.name}: 1, 2 (heel/toe) or 4 (corners) points, got {len(pts)}")
-        self.xmin, self.xmax = pts[:, 0].min(), pts[:, 0].max()
-        self.ymin, self.ymax = pts[:, 1].min(), pts[:, 1].max()
+        self.xmin, self.xmax = min(x for x, _ in pts), max(x for x, _ in pts)
+        self.ymin, self.ymax = min(y for _, y in pts), max(y for _, y in pts)
+        if len(pts) == 2:
+            (ax, ay), (bx, by) = pts
+            self._seg = (ax, ay, bx - ax, by - ay, 1.0 / ((bx - ax) ** 2 + (by - ay) ** 2))
+        # corner i takes sx (or 1 - sx) along x and sy (or 1 - sy) along y
+        self._corner = [(px == self.xmax, py == self.ymax) for px, py in pts]
 
-    def read(self, body: int, client: int) -> list[float]:
-        out = np.zeros(len(self.pts))
-        contacts = p.getContactPoints(bodyA=body, linkIndexA=self.link, physicsClientId=client)
+    def share(self, contacts, pose) -> list[float]:
+        """The contact points' normal forces shared out to the sensor points; ``pose``: the link frame's
+        (position, quaternion) in the world (None without contacts)."""
+        out = [0.0] * len(self.pts)
         if not contacts:
-            return out.tolist()
-        st = p.getLinkState(body, self.link, computeForwardKinematics=True, physicsClientId=client)
-        inv_pos, inv_orn = p.invertTransform(st[4], st[5])
+            return out
+        (ox, oy, oz), r = pose[0], p.getMatrixFromQuaternion(pose[1])  # r: row-major, columns = link axes
         for cp in contacts:
             fn = cp[9]
             if fn <= 0:
                 continue
-            local = p.multiplyTransforms(inv_pos, inv_orn, cp[5], [0, 0, 0, 1])[0]
-            out += fn * self._weights(local[0], local[1])
-        return out.tolist()
+            dx, dy, dz = cp[5][0] - ox, cp[5][1] - oy, cp[5][2] - oz
+            x = r[0] * dx + r[3] * dy + r[6] * dz  # R^T d: the contact point in the link frame
+            y = r[1] * dx + r[4] * dy + r[7] * dz
+            for i, w in enumerate(self._weights(x, y)):
+                out[i] += fn * w
+        return out
 
-    def _weights(self, x: float, y: float) -> np.ndarray:
+    def _weights(self, x: float, y: float) -> list[float]:
         n = len(self.pts)
         if n == 1:
-            return np.ones(1)
+            return [1.0]
         if n == 2:
-            a, b = self.pts[0, :2], self.pts[1, :2]
-            d = b - a
-            s = float(np.clip(np.dot(np.array([x, y]) - a, d) / np.dot(d, d), 0.0, 1.0))
-            return np.array([1 - s, s])
-        sx = float(np.clip((x - self.xmin) / (self.xmax - self.xmin), 0, 1))
-        sy = float(np.clip((y - self.ymin) / (self.ymax - self.ymin), 0, 1))
-        w = np.empty(4)
-        for i, (px, py) in enumerate(self.pts[:, :2]):
-            wx = sx if px == self.xmax else 1 - sx
-            wy = sy if py == self.ymax else 1 - sy
-            w[i] = wx * wy
-        return w
+            ax, ay, dx, dy, inv = self._seg
+            s = min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) * inv))
+            return [1.0 - s, s]
+        sx = min(1.0, max(0.0, (x - self.xmin) / (self.xmax - self.xmin)))
+        sy = min(1.0, max(0.0, (y - self.ymin) / (self.ymax - self.ymin)))
+        return [(sx if hx else 1.0 - sx) * (sy if hy else 1.0 - sy) for hx, hy in self._corner]

@@ -1,8 +1,11 @@
 """Benchmark of the walking planner and whole-body controller (issue 6): time of one host cycle
 next to the 1 ms budget, plus the walking figures (tracking, ZMP, shove limits).
 
-Run:  .venv/bin/python tests/bench/bench_gait.py        (about 1.5 minutes on 2 cores)
-      or `make bench-gait` once the root Makefile includes host/acceldrive/gait/gait.mk
+Run:  .venv/bin/python tests/bench/bench_gait.py        (about 1.5 minutes on 2 cores), `make bench-gait`
+      .venv/bin/python tests/bench/bench_gait.py --sim  the same on the simulator (biped3d over the emulated
+            CAN-FD bus): 20 steps and the real-time factor next to bare pybullet stepping of the same model,
+            the Fig. 2-15 push with and without stepping-point modification, the Table 2.3 spanner and a box
+            too tall to step over; `make bench-gait-walk` (about 10 minutes of CPU)
 A benchmark, not a test: it prints tables; nothing is asserted.
 """
 
@@ -10,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import statistics
 import sys
 import time
@@ -148,7 +152,141 @@ def bench_landing() -> None:
         print(f"{name:36s} {r.peak_toe_force_N:17.1f} {est:>19s} {'-'.join(e.phase.name for e in r.events):>24s}")
 
 
+# ------------------------------------------------------------------ on the simulator (`--sim`)
+
+def _sim_row(name: str, r) -> str:
+    return (f"{name:34s} {str(r.fell):>5s} {r.steps:6d} {100 * r.zmp_inside_fraction:7.1f} "
+            f"{100 * r.zmp_off_edge_fraction:8.1f} {100 * r.zmp_inside_margin_fraction:8.1f} {r.walk_cog_err_max_m * 1e3:8.2f} {r.walk_cog_err_rms_m * 1e3:8.2f} "
+            f"{r.max_tilt_rad:7.3f} {r.replans:4d}")
+
+
+_SIM_HEAD = (f"{'run':34s} {'fell':>5s} {'steps':>6s} {'ZMP in%':>7s} {'1 mm in%':>8s} {'5 mm in%':>8s} {'COGmax':>8s} {'COGrms':>8s} "
+             f"{'tilt':>7s} {'repl':>4s}")
+
+
+def bench_sim_walk(n_steps: int = 20) -> None:
+    """20 steps on biped3d over the emulated bus, its real-time factor next to bare pybullet stepping."""
+    import pybullet as pb
+
+    from acceldrive.gait.simwalk import SimWalkOptions, run_sim_walk
+    from acceldrive.sim.rig import load_rig
+    from acceldrive.sim.world import PhysicsWorld
+
+    print(f"\n== gait on the simulator: biped3d, {n_steps} steps over the emulated CAN-FD bus (firmware drives, "
+          "1 kHz host); ZMP = sole-sensor CoP, simulator side")
+    print(_SIM_HEAD)
+    c0, w0 = time.process_time(), time.perf_counter()
+    r = run_sim_walk(SimWalkOptions(n_steps=n_steps))
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    print(_sim_row("default SimWalkOptions", r))
+    print("\n".join(f"  note: {m}" for m in r.messages))
+    # bare pybullet: the same rig (URDF, dt, solver, contacts) standing on pybullet's own joint motors, stepped in
+    # a Python loop in this process for the same simulated time
+    rig = load_rig("biped3d")
+    client = pb.connect(pb.DIRECT)
+    world = PhysicsWorld(rig, client)
+    pb.setJointMotorControlArray(world.body, world.driven, pb.POSITION_CONTROL,
+                                 targetPositions=[j.initial_pos_rad for j in rig.joints], forces=[200.0] * len(rig.joints),
+                                 physicsClientId=client)
+    n = int(round(r.t_end_s / rig.physics.dt_s))
+    c1, w1 = time.process_time(), time.perf_counter()
+    for _ in range(n):
+        pb.stepSimulation(physicsClientId=client)
+    bcpu, bwall = time.process_time() - c1, time.perf_counter() - w1
+    pb.disconnect(client)
+    print(f"\n{'real-time factor (simulated s / s)':44s} {'CPU':>8s} {'wall':>8s}")
+    print(f"{'walk: drives, bus, host controller':44s} {r.t_end_s / cpu:8.3f} {r.t_end_s / wall:8.3f}")
+    print(f"{'bare pybullet stepSimulation, same model':44s} {r.t_end_s / bcpu:8.3f} {r.t_end_s / bwall:8.3f}")
+    print(f"walk / bare (CPU): {bcpu / cpu:.3f}; {r.t_end_s:.1f} s simulated; load average {os.getloadavg()[0]:.1f} "
+          "on 2 cores")
+
+
+def bench_sim_shove(t_push_s: float = 9.5, n_steps: int = 10) -> None:
+    """Fig. 2-15's lateral push on the simulator, with and without stepping-point modification (2.4.1),
+    the largest impulse survived (bisection) next to the limit of eq. 2.52."""
+    from acceldrive.gait.biped import RIGHT, BipedModel, nominal_posture
+    from acceldrive.gait.simwalk import SimWalkOptions, run_sim_walk
+
+    base = SimWalkOptions(n_steps=n_steps, t_max_s=t_push_s + 4.0)
+    p = base.params
+
+    def run(impulse_Ns: float, modify: bool):
+        return run_sim_walk(dataclasses.replace(base, impulses=((t_push_s, (impulse_Ns, 0.0, 0.0)),),
+                                                shove_replan_xi_m=SHOVE_XI_M if modify else None))
+
+    m = BipedModel()
+    q = nominal_posture(1.0)
+    jc, _, jp, _ = m.jacobians(m.fk(q, RIGHT))
+    lim = ManipulableLimits.from_torque(jc, jp, m.inertia(q, RIGHT), 20.1, p.t_cycle_s, m.total_mass_kg, p.h_m)
+    print(f"\n== gait on the simulator: lateral push on the trunk at t = {t_push_s} s (Fig. 2-15), "
+          f"{m.total_mass_kg:.1f} kg, h = {p.h_m:.2f} m, {p.t_cycle_s:.1f} s cycle")
+    print(_SIM_HEAD + f" {'sway err per step after the push, mm':>38s}")
+    ref = run_sim_walk(base)
+    print(_sim_row("no push", ref))
+    for imp in (2.0, 10.0):
+        for modify in (False, True):
+            r = run(imp, modify)
+            print(_sim_row(f"{imp:.1f} N s, {'stepping modified' if modify else 'footholds fixed'}", r)
+                  + "   " + " ".join(f"{e * 1e3:6.1f}" for e in _sway_err_per_step_m(r, ref, t_push_s)))
+    print(f"(2.52) impulse limit at rest, lateral (`acceldrive gait limits --period-s {p.t_cycle_s} --mass-kg "
+          f"{m.total_mass_kg} --height-m {p.h_m}`): {lim.impulse_limit_Ns(np.zeros(2), np.zeros(2))[0]:.2f} N s")
+    for modify in (False, True):
+        lo, hi = 4.0, 20.0
+        for _ in range(4):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if not run(mid, modify).fell else (lo, mid)
+        print(f"largest impulse survived, {'stepping modified' if modify else 'footholds fixed':18s}: "
+              f"{lo:.1f} .. {hi:.1f} N s (bisection, 4 runs)")
+
+
+def _sway_err_per_step_m(r, ref, t_push_s: float, steps: int = 4) -> list[float]:
+    """Per step after the push (the one running at the push first): the largest lateral difference of the
+    COG-to-stance-sole offset (the sway relative to the feet, what the gait returns to) from the unpushed run,
+    over that step's single support [m]."""
+    t = r.log["t"]
+    n = min(len(t), len(ref.log["t"]))
+    k = int(np.searchsorted(t, t_push_s))
+    if r.fell or k >= n:
+        return [float("nan")] * steps
+    s0 = r.log["steps"][k]
+    out = []
+    for j in range(steps):
+        sel = (r.log["steps"][:n] == s0 + j) & r.log["ss"][:n]
+        out.append(float(np.max(np.abs(r.log["sway"][:n][sel, 0] - ref.log["sway"][:n][sel, 0])))
+                   if sel.any() else float("nan"))
+    return out
+
+
+def bench_sim_obstacle() -> None:
+    """Table 2.3's spanner on the rig 0.85 m ahead, announced at 8.0 s; a box too tall to step over."""
+    from acceldrive.gait.errors import NoWayPast
+    from acceldrive.gait.simwalk import SimWalkOptions, run_sim_walk
+
+    print("\n== gait on the simulator: obstacles (2.5), contacts robot-obstacle from pybullet")
+    print(_SIM_HEAD + f" {'mode':>10s} {'contact cycles':>15s}")
+    for name, kw in (("spanner, announced at 8.0 s", dict(obstacle_announce_s=8.0)),
+                     ("0.12 m box, announced at 8.0 s", dict(obstacle_announce_s=8.0, obstacle_height_m=0.12)),
+                     ("0.12 m box, announced at 3.5 s", dict(obstacle_announce_s=3.5, obstacle_height_m=0.12))):
+        try:
+            r = run_sim_walk(SimWalkOptions(**kw))
+        except NoWayPast as exc:
+            print(f"{name:34s} refused before walking: {exc}")
+            continue
+        print(_sim_row(name, r) + f" {r.obstacle_plan.mode:>10s} {r.obstacle_contact_cycles:15d}")
+        print(f"  {r.obstacle_plan.messages[-1]}")
+
+
+#: lateral divergent-component band beyond which the simulator walk replans (2.4.1): normal walking reaches
+#: 53 mm (simwalk's docstring, "Shove")
+SHOVE_XI_M = 0.06
+
+
 if __name__ == "__main__":
+    if "--sim" in sys.argv:
+        bench_sim_walk()
+        bench_sim_shove()
+        bench_sim_obstacle()
+        sys.exit(0)
     bench_cycle(int(sys.argv[1]) if len(sys.argv) > 1 else 3000)
     bench_walk()
     bench_shove()

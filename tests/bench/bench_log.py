@@ -102,9 +102,7 @@ def main() -> int:
     buses = {"classic": [False], "fd": [True], "both": [False, True]}[args.fd]
     with tempfile.TemporaryDirectory() as tmp:
         for fd in buses:
-            t0 = time.perf_counter()
             table = synth_robot(SynthSpec(joints=12, duration_s=args.seconds, fd=fd), dec)
-            t_syn = time.perf_counter() - t0
             for fmt in args.formats.split(","):
                 path = os.path.join(tmp, f"robot_{'fd' if fd else 'classic'}.{fmt}")
                 t0 = time.perf_counter()

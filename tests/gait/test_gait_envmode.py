@@ -75,3 +75,14 @@ def test_hip_endpoint_from_the_heaving_mode_and_phase_return():
     assert m.update(1.0, 30.0, 30.0, 0.0, 0.0, hip_at_endpoint=True) is Phase.SINGLE
     assert m.update(1.1, 5.0, 0.0, 0.0, 0.0, hip_at_endpoint=False) is Phase.SINGLE  # below thresholds
     assert m.update(1.2, 0.0, 40.0, 0.0, 0.0, hip_at_endpoint=False) is Phase.CONTACT  # heel strike
+
+
+def test_contact_timeout_goes_on_to_double_support_with_the_modes():
+    """Plain position control keeps the toe pressed (F_p never back to zero): the documented timeout."""
+    m = EventPhaseMachine(contact_timeout_s=0.5)
+    assert m.update(0.0, 0.0, 40.0, 0.0, 0.0, hip_at_endpoint=False) is Phase.CONTACT  # heel strike
+    assert m.update(0.4, 200.0, 40.0, 0.05, 0.0, hip_at_endpoint=False) is Phase.CONTACT  # F_p = 80 N
+    assert m.update(0.5, 200.0, 40.0, 0.05, 0.0, hip_at_endpoint=False) is Phase.DOUBLE
+    assert m.events[-1].reason.startswith("timeout 0.50 s with F_p=80.0 N")
+    assert m.position_modes == pytest.approx((0.025, 0.025))
+    assert EventPhaseMachine().contact_timeout_s is None  # by default only F_p back to zero ends CONTACT

@@ -3,9 +3,10 @@
 One run (module fixture, about 6.5 s simulated: 2 s standing, 1.5 s COG shift, 2 steps) through
 acceldrive.gait.simwalk.run_sim_walk; the figures come from the simulator's force sensors and
 trunk pose, which the controller never sees.  Bounds are set from measured runs (numbers in
-the comments: default SimWalkOptions, this machine) with margin; the issue's 95 % ZMP target
-is not reached yet (76 % over these 2 steps, 87.5 % over 20, see simwalk's docstring), so the
-bound here is what works.
+the comments: SimWalkOptions of the time, this machine) with margin.  Over 20 steps with the current
+defaults the ZMP is in the stance sole (edges included) for 99.8 % of single support but at least
+1 mm inside its edges for only 78.6 % (the sole rolls on an edge), see simwalk's docstring and
+`make bench-gait-walk`.  A second short run pushes the trunk (stepping-point modification).
 """
 
 import numpy as np
@@ -75,3 +76,26 @@ def test_started_walker_refuses_bad_input():
         StartedWalker(p, 0, np.zeros(3))
     with pytest.raises(InvalidParameter, match="t_shift_s"):
         StartedWalker(p, 2, np.zeros(3), t_shift_s=0.0)
+
+
+@pytest.fixture(scope="module")
+def pushed():
+    """A 10 N s lateral push on the trunk 1.5 s into the walk (in double support), stepping-point modification
+    on: the shortest run that shows it (stand 0.5 s, shift 1 s, 3 steps, about 6 s simulated)."""
+    opt = SimWalkOptions(n_steps=3, t_stand_s=0.5, t_shift_s=1.0, impulses=((3.0, (10.0, 0.0, 0.0)),),
+                         shove_replan_xi_m=0.06)
+    return run_sim_walk(opt), opt
+
+
+def test_sim_push_recovered_by_stepping_point_modification(pushed):
+    r, opt = pushed
+    assert not r.fell, r.fall_reason
+    assert r.steps >= 3
+    assert r.replans >= 1  # the divergent component left its 60 mm band: replanned (2.4.1)
+    t, xi = r.log["t"], r.log["xi_err"]
+    before = (t > 2.0) & (t < 3.0)
+    after = (t > 3.0) & (t < 3.6)
+    # the push is seen (lateral divergent component, reference - measured, toward -x for a +x push) ...
+    assert np.max(np.abs(xi[after])) > 0.06 > np.max(np.abs(xi[before]))
+    # ... and absorbed: at the end the lateral xi error is back within the normal walking band (m)
+    assert np.max(np.abs(xi[t > t[-1] - 0.5])) < 0.06

@@ -12,6 +12,10 @@ ideal double integrator driven by the joint-side acceleration reference of its s
   Command Enable/Disable/ClearFaults -> CommandAck; a Heartbeat every ``hb_every`` SYNCs.
 Faults for tests: wrong versions, refused parameters, late answers, silence, a fault
 after n cycles, a start count near the int32 wrap.
+
+FakeSensor: a sensor board (no Heartbeat, no parameters) answering each SYNC with one
+SensForce or SensImu frame whose values are a known function of the SYNC counter
+(``sent[counter]`` keeps what it sent), optionally late, silent or flagging StSensorFault.
 """
 
 from __future__ import annotations
@@ -68,6 +72,7 @@ class FakeDrive:
         self.crc_errors = 0
         self.seq_errors = 0
         self.refs_received: list[float] = []
+        self.param_sets = 0  # Set requests received
         self.sync_host_times_us: list[int] = []
         self.pos_history: dict[int, float] = {}  # SyncCounter -> joint position reported for it
 
@@ -99,6 +104,7 @@ class FakeDrive:
             if pid == 0:
                 out.append(self.identity())
         elif op == "Set":
+            self.param_sets += 1
             value = unpack_param_value(desc.type, int(v["PrValue"]))
             if desc.name in self.refuse:
                 result = self.refuse[desc.name]
@@ -179,12 +185,41 @@ class FakeDrive:
         return out
 
 
-class FakeDriveBus:
-    """Serves several FakeDrive nodes on one virtual-bus channel from a thread."""
+class FakeSensor:
+    def __init__(self, node: int, kind: str, *, delay_s: float = 0.0, silent: bool = False,
+                 fault_after_syncs: int | None = None) -> None:
+        if kind not in ("force", "imu"):
+            raise ValueError(f"kind {kind!r}")
+        self.node, self.kind = node, kind
+        self.delay_s, self.silent, self.fault_after_syncs = delay_s, silent, fault_after_syncs
+        self.syncs = 0
+        self.sent: dict[int, dict] = {}  # SyncCounter -> values sent for it
 
-    def __init__(self, channel: str, drives: list[FakeDrive], *, fd: bool = True, reverse_acks: bool = False) -> None:
+    def values(self, counter: int) -> dict:
+        c = counter % 200
+        if self.kind == "force":
+            fault = int(self.fault_after_syncs is not None and self.syncs > self.fault_after_syncs)
+            return {"Force0": 100.0 + c, "Force1": 50.0 + 0.25 * c, "Force2": 7.5, "Force3": 0.0,
+                    "SyncEcho": counter & 0xFF, "StSaturated": int(c == 0), "StSensorFault": fault}
+        return {"Roll": 1e-3 * (c - 100), "Pitch": -2e-3 * (c - 100), "RollRate": 0.05 * (c - 100),
+                "PitchRate": 0.01 * c, "SyncEcho": counter & 0xFF}
+
+    def on_sync(self, v: dict) -> list[can.Message]:
+        self.syncs += 1
+        k = int(v["SyncCounter"])
+        vals = self.values(k)
+        self.sent[k] = vals
+        return [PROTOCOL.to_message("SensForce" if self.kind == "force" else "SensImu", vals, self.node)]
+
+
+class FakeDriveBus:
+    """Serves several FakeDrive (and FakeSensor) nodes on one virtual-bus channel from a thread."""
+
+    def __init__(self, channel: str, drives: list[FakeDrive], *, fd: bool = True, reverse_acks: bool = False,
+                 sensors: list[FakeSensor] = ()) -> None:
         self.bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
         self.drives = {d.node: d for d in drives}
+        self.sensors = list(sensors)
         self.fd = fd
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -221,7 +256,7 @@ class FakeDriveBus:
                 self.errors.append(str(e))
                 continue
             if d.name == "Sync":
-                for drv in sorted(self.drives.values(), key=lambda x: x.delay_s):  # prompt answers first
+                for drv in sorted([*self.drives.values(), *self.sensors], key=lambda x: x.delay_s):  # prompt answers first
                     if drv.silent:
                         continue
                     out = drv.on_sync(d.values)

@@ -56,7 +56,6 @@ def test_stage1_force_proportional_to_position_difference(dt):
     con = log[log[:, 0] > 2.5]
     x_minus = (con[:, 1] - con[:, 2]) / 2
     f_minus = con[:, 3] - con[:, 4]
-    k = float(np.polyfit(x_minus, f_minus, 1)[0]) if np.ptp(x_minus) > 1e-6 else float(np.mean(f_minus / x_minus))
     print(f"stage 1 dt={dt}: f_-/x_- = {np.mean(f_minus / x_minus):.3f} N.m/rad (K_- = {TABLE_3_2.k_minus})")
     assert np.mean(f_minus / x_minus) == pytest.approx(TABLE_3_2.k_minus, rel=0.03)
     assert np.abs(x_minus).mean() > 0.01  # a real spring: 10+ mrad of difference under 0.3 N.m

@@ -7,7 +7,7 @@ import can
 import numpy as np
 import pytest
 
-from fake_drive import FakeDrive, FakeDriveBus
+from fake_drive import FakeDrive, FakeDriveBus, FakeSensor
 from acceldrive.drive import (
     DriveFault, DriveInterface, DriveNotFound, ParamRefused, RobotError, VersionMismatch, load_robot,
 )
@@ -297,3 +297,177 @@ def test_cycle_overruns_counted():
     print("overruns:", di.stats.overruns, "max cycle us", round(di.stats.cycle_time_max_s * 1e6))
     assert di.stats.overruns >= 8  # every fifth cycle of 40
     assert di.stats.cycle_time_max_s > 1 / RATE
+
+
+def sensor_toml(*sensors):
+    """[[sensor]] tables: (name, kind, node, bus[, points])."""
+    s = ""
+    for name, kind, node, bus, *pts in sensors:
+        s += f"[[sensor]]\nname = '{name}'\nkind = '{kind}'\nnode = {node}\nbus = '{bus}'\n"
+        if pts:
+            s += f"points = {pts[0]}\n"
+    return s
+
+
+def test_sensor_frames_of_this_sync_reach_the_controller():
+    """Force plate on the drives' bus, IMU alone on a second bus: no Heartbeat needed, values of this SYNC."""
+    ch_a, ch_b = channel(), channel()
+    drives = [FakeDrive(1, dt_s=1 / RATE), FakeDrive(2, dt_s=1 / RATE)]
+    sole, imu = FakeSensor(20, "force"), FakeSensor(22, "imu")
+    robot = load_robot(robot_toml(TWO, buses=(("main", True), ("aux", True)))
+                       + sensor_toml(("sole_l", "force", 20, "main", 3), ("trunk", "imu", 22, "aux")))
+    assert robot.sensor_names == ["sole_l", "trunk"] and robot.sensors[0].points == 3
+    seen = []
+    with FakeDriveBus(ch_a, drives, sensors=[sole]), FakeDriveBus(ch_b, [], sensors=[imu]):
+        ba, bb = _host(ch_a), _host(ch_b)
+        try:
+            di = DriveInterface({"main": ba, "aux": bb}, robot, missing_limit=10 ** 6)
+            di.start()
+
+            def ctrl(st):
+                s = st.sensors
+                seen.append((st.cycle, s.force_N["sole_l"].copy(), s.attitude_rad["trunk"].copy(),
+                             s.rate_rad_s["trunk"].copy(), dict(s.fresh), s.saturated["sole_l"]))
+                return np.zeros(2)
+
+            di.run(ctrl, 60)
+            di.disable()
+        finally:
+            ba.shutdown()
+            bb.shutdown()
+    rep = di.stats.report()
+    print("sensors:", {k: v for k, v in rep.items() if k.startswith(("sensor", "per_sensor"))})
+    fresh = [x for x in seen if all(x[4].values())]
+    assert len(fresh) >= 50  # a loaded machine may miss a few 7 ms deadlines; each is counted below
+    assert rep["sensor_missing"] == 2 * len(seen) - sum(sum(x[4].values()) for x in seen)
+    for k, f, att, rate, _, sat in fresh:
+        sent_f, sent_i = sole.sent[k], imu.sent[k]  # the frames answering SYNC k, nothing older
+        assert np.allclose(f, [sent_f["Force0"], sent_f["Force1"], sent_f["Force2"]], atol=0.125)  # N, 0.25 N LSB
+        assert np.allclose(att, [sent_i["Roll"], sent_i["Pitch"]], atol=0.5e-4)  # rad, 1e-4 LSB
+        assert np.allclose(rate, [sent_i["RollRate"], sent_i["PitchRate"]], atol=2.5e-3)  # rad/s, 5e-3 LSB
+        assert sat == bool(sent_f["StSaturated"])
+    assert sum(rep["malformed"].values()) == 0 and rep["faults"] == 0
+
+
+def test_sensor_late_missing_malformed_and_faults_counted():
+    ch = channel()
+    drives = [FakeDrive(1, dt_s=1 / RATE), FakeDrive(2, dt_s=1 / RATE)]
+    sensors = [FakeSensor(20, "force", fault_after_syncs=10), FakeSensor(21, "force", delay_s=0.008),
+               FakeSensor(22, "imu", silent=True)]
+    robot = load_robot(robot_toml(TWO) + sensor_toml(("sole_l", "force", 20, "main"), ("sole_r", "force", 21, "main"),
+                                                     ("trunk", "imu", 22, "main")))
+    seen = []
+    with FakeDriveBus(ch, drives, sensors=sensors):
+        bus = _host(ch)
+        junk = can.Bus(interface="virtual", channel=ch)
+        try:
+            # fault policy "stop": sensor faults must not stop the drives
+            di = DriveInterface({"main": bus}, robot, fb_deadline_s=0.004, missing_limit=10 ** 6, sensor_missing_limit=5)
+            di.start()
+            junk.send(can.Message(arbitration_id=PROTOCOL.frame_id("SensForce", 20), data=b"\x01\x02", is_extended_id=False))
+            junk.send(PROTOCOL.to_message("SensImu", {"Roll": 0, "Pitch": 0, "RollRate": 0, "PitchRate": 0, "SyncEcho": 0}, 20))
+            di.run(lambda st: seen.append(dict(st.sensors.fault)) or np.zeros(2), 40)
+            di.disable()
+        finally:
+            junk.shutdown()
+            bus.shutdown()
+    rep = di.stats.report()
+    print("sensor faults:", {k: v for k, v in rep.items() if k.startswith(("sensor", "per_sensor", "malformed"))})
+    assert rep["per_sensor_late"].get("sole_r", 0) >= 30  # 8 ms answers after the 4 ms deadline, read a cycle later
+    assert rep["per_sensor_missing"]["sole_r"] == 40 and rep["per_sensor_missing"]["trunk"] == 40
+    assert rep["per_sensor_missing"].get("sole_l", 0) <= 25  # prompt: missing only on scheduling hiccups
+    assert rep["per_sensor_malformed"] == {"sole_l": 2}
+    assert rep["malformed"] == {"FrameTooShort": 1, "WrongSensorKind": 1}
+    assert seen[-1] == {"sole_l": True, "sole_r": True, "trunk": True}  # StSensorFault; missing >= 5 in a row
+    assert not any(seen[2].values())  # nothing in fault before the limit
+    assert rep["sensor_faults"] >= 3 and rep["faults"] == 0 and rep["cycles"] == 40  # (more if sole_l flaps on a loaded machine)
+    assert all(d.state == "Idle" for d in drives)  # disabled at the end, not stopped by a sensor
+
+
+def test_sensor_description_errors():
+    base = robot_toml(TWO)
+    for bad, match in [
+        (sensor_toml(("s", "torque", 20, "main")), "sensor 's': kind must be one of"),
+        (sensor_toml(("s", "force", 1, "main")), "sensor 's': node 1 on bus 'main' used twice"),
+        (sensor_toml(("s", "force", 20, "main", 5)), "sensor 's': points 5 outside 1..4"),
+        (sensor_toml(("s", "imu", 22, "main", 2)), "points is for force sensors only"),
+        (sensor_toml(("master", "imu", 22, "main")), "sensor 'master': name used twice"),
+        (sensor_toml(("s", "imu", 22, "can9")), "bus 'can9' is not declared"),
+        (sensor_toml(("s", "imu", 200, "main")), "node 200 outside"),
+        ("[[sensor]]\nname = 's'\nkind = 'imu'\nnode = 22\nrate = 5\n", "unknown keys \\['rate'\\]"),
+    ]:
+        with pytest.raises(RobotError, match=match):
+            load_robot(base + bad)
+
+
+def test_configure_sets_only_what_differs():
+    ch = channel()
+    drives = [FakeDrive(1, dt_s=1 / RATE), FakeDrive(2, dt_s=1 / RATE)]
+    robot = load_robot(robot_toml(TWO))
+    with FakeDriveBus(ch, drives):
+        bus = _host(ch)
+        try:
+            di = DriveInterface({"main": bus}, robot)
+            di.discover()
+            first = di.configure()
+            sets = [d.param_sets for d in drives]
+            again = DriveInterface({"main": bus}, robot).configure()  # the drives keep what they were given
+        finally:
+            bus.shutdown()
+    assert sets[0] >= 2 and sets[1] >= 3  # gear ratio, j_nominal; the slave's slot 1 as well
+    assert [d.param_sets for d in drives] == sets  # second start-up: reads only
+    assert again == first and first["slave"]["ref_slot"] == 1 and first["master"]["gear_ratio"] == pytest.approx(33.0)
+
+
+def test_biped3d_stands_through_the_drive_interface_on_the_simulator():
+    """issue 5/6: DriveInterface drives the 10 simulated biped drives in lockstep (base held during start-up),
+    a joint PD law holds the standing pose for 1 s; sole forces and trunk attitude arrive on the bus."""
+    from acceldrive.drive.simrig import run_lockstep
+    from acceldrive.sim.rig import load_rig
+
+    rig = load_rig("biped3d")
+    q0 = np.array([j.initial_pos_rad for j in rig.joints])
+    seen = []
+
+    def pd(st):
+        s = st.sensors
+        seen.append((st.fresh.all() and all(s.fresh.values()), s.force_N["sole_l"].sum() + s.force_N["sole_r"].sum(),
+                     np.abs(s.attitude_rad["imu"]).max(), np.abs(st.pos_rad - q0).max(), st.t_s))
+        return 400.0 * (q0 - st.pos_rad) - 40.0 * st.vel_rad_s
+
+    run = run_lockstep(rig, pd, 1000)
+    z = run.trace["base_pos_m"][:, 2]
+    truth_N = run.trace["sensors_N"].sum(axis=1)
+    fresh, force_N, tilt_rad, qerr_rad, t_s = (np.array(x) for x in zip(*seen))
+    print(f"biped3d stand: start-up {run.startup_cycles} cycles, trunk z {z[0]:.4f} -> min {z.min():.4f} m, "
+          f"q err max {qerr_rad.max():.4f} rad, sole forces {force_N[-500:].mean():.1f} N (truth {truth_N[-500:].mean():.1f}), "
+          f"wall {run.wall_s:.1f} s, stats {run.stats['missing']} / {run.stats['sensor_missing']} missing")
+    assert run.cycles == 1000 and run.summary["host_timeouts"] == 0
+    assert t_s[0] == 0.0 and t_s[-1] == pytest.approx(0.999, abs=1e-9)  # s: simulated time since enable
+    assert run.startup_cycles < 150  # 10 drives' parameters read back over a bus loaded with feedback
+    assert z.min() > z[0] - 0.005  # m: no sag, no fall (held during start-up, PD after)
+    assert qerr_rad[5:].max() < 0.02  # rad: the pose held
+    assert tilt_rad.max() < 0.02  # rad: trunk roll and pitch from the IMU frames
+    assert fresh.sum() >= 980 and run.stats["faults"] == 0 and sum(run.stats["malformed"].values()) == 0
+    assert abs(force_N[-500:].mean() - truth_N[-500:].mean()) < 2.0  # N: bus values = the simulator's sensors
+    assert 380.0 < force_N[-500:].mean() < 450.0  # N: the robot's weight (about 42 kg) on the soles
+
+
+def test_lockstep_run_refuses_bad_setups_before_enabling():
+    from dataclasses import replace
+
+    from acceldrive.drive import DriveError, VersionMismatch
+    from acceldrive.drive.simrig import robot_from_rig, run_lockstep
+    from acceldrive.sim.rig import load_rig
+    from acceldrive.sim.sim import SimOptions, TimeMode
+
+    rig = load_rig("flywheel")
+    robot = robot_from_rig(rig)
+    with pytest.raises(DriveError, match="needs SimOptions time_mode LOCKSTEP"):
+        run_lockstep(rig, lambda st: np.zeros(1), 10, options=SimOptions(time_mode=TimeMode.REALTIME))
+    with pytest.raises(DriveError, match="joints \\['elbow'\\] are not rig 'flywheel'"):
+        run_lockstep(rig, lambda st: np.zeros(1), 10, robot=replace(robot, joints=(replace(robot.joints[0], name="elbow"),)))
+    enabled = []
+    with pytest.raises(VersionMismatch, match="firmware .* older than 99.0.0"):  # raised in the start-up thread
+        run_lockstep(rig, lambda st: enabled.append(st) or np.zeros(1), 10, robot=replace(robot, firmware_min=(99, 0, 0)))
+    assert enabled == []  # the controller never ran

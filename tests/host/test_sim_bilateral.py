@@ -1,13 +1,16 @@
-"""Closed loop on the simulator: the bilateral rig (hil_sim/rigs/bilateral.toml) under stages 1 and 2.
+"""Closed loop on the simulator: the bilateral rig (hil_sim/rigs/bilateral.toml) under Table 3.3's five stages.
 
-Everything goes through CAN frames: DriveInterface (start-up, cyclic loop) + the function
-set in a host thread; the simulator's emulated drives (the firmware core) and pybullet
-physics in lockstep.  The rig's scripted operator pushes the master's tip with 1 N
-(0.16 N.m); a post stops the slave near 0.28 rad.  Host rates 1 kHz (the rig's) and 2 kHz
-(rig and robot description re-timed here).
+Everything goes through CAN frames (acceldrive.experiments.sim_bilateral: DriveInterface and
+the function set in the lockstep simulator's thread, after a start-up in a worker thread:
+acceldrive.experiments.simrun), so runs repeat bit for bit (the last test).
+The scripted operator reciprocates the master once (free motion), then pushes the slave
+against the post near 0.28 rad with 1 N at the tip (touching motion); stage 5 pushes the
+other way until the position limit holds x_+.  Figures of all stages at 1 and 2 kHz:
+`make bench-experiments`.
 """
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -18,52 +21,95 @@ LIB = Path(__file__).resolve().parents[2] / "build" / "libacceldrive_host.so"
 if not LIB.exists():
     pytest.skip("simulator drive library not built (make: BUILD_ALL)", allow_module_level=True)
 
-from acceldrive.drive import load_robot  # noqa: E402
+from acceldrive.drive import DriveError, load_robot  # noqa: E402
 from acceldrive.experiments.bilateral import TABLE_3_2, BilateralController  # noqa: E402
 from acceldrive.experiments.runner import FunctionSetController  # noqa: E402
+from acceldrive.experiments.sim_bilateral import DEFAULT_SCRIPT, LEVER_M, ROBOT_FILE, rig_coulomb_Nm, run_stage, table  # noqa: E402
 from acceldrive.experiments.simrun import run_on_sim  # noqa: E402
-from acceldrive.sim.rig import load_rig  # noqa: E402
-
-ROBOT = Path(__file__).resolve().parents[2] / "host" / "acceldrive" / "experiments" / "robots" / "bilateral.toml"
+from acceldrive.sim.rig import ExternalForceConfig, load_rig  # noqa: E402
 
 
-def _run(stage, tmp_path, period_s=1e-3):
-    rig = dataclasses.replace(load_rig("bilateral"), host_period_s=period_s)
-    robot = dataclasses.replace(load_robot(ROBOT), rate_hz=1.0 / period_s)
-    ctrl = FunctionSetController(BilateralController(stage).fs)
-    res = run_on_sim(rig, ctrl, robot, int(round(2.0 / period_s)), report=tmp_path / f"stage{stage}")
-    h = res.host_trace  # cycle, t, q_m, q_s, v_m, v_s, f_m, f_s, a_m, a_s
-    return res, h
+PUSH_NM = DEFAULT_SCRIPT.touch_N * LEVER_M  # the operator's push in contact (0.16 N.m)
 
 
-@pytest.mark.parametrize("period_s", [1e-3, 5e-4], ids=["1kHz", "2kHz"])
-def test_sim_stage2_rigid_coupling_touching(tmp_path, period_s):
-    res, h = _run(2, tmp_path, period_s)
-    rep = res.drive_interface.stats.report()
-    assert rep["missing"] == 0 and rep["late"] == 0 and rep["malformed"] == {}
-    t = h[:, 0] * period_s  # host time from the first cycle (the operator pushes 1 N from about 0.5 s to 2.0 s)
-    static = h[(t > 1.5) & (t < 1.8)]
-    moving = h[np.abs(h[:, 4]) > 0.05]
-    dx_static = np.abs(static[:, 2] - static[:, 3])
-    fsum = np.abs(static[:, 6] + static[:, 7])
-    print(f"sim stage 2 at {1 / period_s:.0f} Hz: slave stopped at {static[-1, 3]:.4f} rad, |x_m-x_s| static max {dx_static.max()*1e3:.2f} mrad,"
-          f" while moving max {np.abs(moving[:, 2] - moving[:, 3]).max()*1e3:.2f} mrad; |f_m+f_s| static mean"
-          f" {fsum.mean()*1e3:.1f} mN.m at master force {static[:, 6].mean():.3f} N.m")
-    assert 0.25 < static[-1, 3] < 0.33  # the slave reached the post
-    assert len(moving) > 100  # the operator did move the pair
-    assert dx_static.max() < 2e-3  # positions agree within 2 mrad in contact
-    assert np.abs(moving[:, 2] - moving[:, 3]).max() < 10e-3  # and within 10 mrad while moving
-    assert static[:, 6].mean() > 0.05  # the operator pushes (less the gear's Coulomb friction)
-    assert fsum.mean() < 0.2 * static[:, 6].mean()  # forces agree: the slave feels the operator's push
+def _clean(r):
+    assert r.missing == 0 and r.late == 0
 
 
-def test_sim_stage1_spring_coupling(tmp_path):
-    res, h = _run(1, tmp_path)
-    t = h[:, 0] * 1e-3
-    static = h[(t > 1.5) & (t < 1.8)]
-    x_minus = (static[:, 2] - static[:, 3]) / 2
-    f_minus = static[:, 6] - static[:, 7]
-    k = float(np.mean(f_minus) / np.mean(x_minus))
-    print(f"sim stage 1: x_m - x_s = {2 * x_minus.mean() * 1e3:.2f} mrad, f_-/x_- = {k:.2f} N.m/rad (K_- = {TABLE_3_2.k_minus})")
-    assert 2 * x_minus.mean() > 5e-3  # a spring: the master goes further than the slave
-    assert k == pytest.approx(TABLE_3_2.k_minus, rel=0.15)
+def _rests(r):  # the touching figures are taken with the slave at rest on the post
+    assert r.rest_ptp_rad < 1e-3
+
+
+def test_sim_stage1_spring_force_proportional_to_position_difference():
+    r = run_stage(1)
+    print("\n" + table([r]))
+    _clean(r)
+    _rests(r)
+    assert r.dx_contact_max_rad > 5e-3  # a spring: the master goes further than the slave
+    assert r.k_minus_Nm_rad == pytest.approx(TABLE_3_2.k_minus, rel=0.15)  # f_- = K_- x_- in contact
+
+
+def test_sim_stages_2_3_4_manipulation_force_falls_and_rigid_contact():
+    rs = {s: run_stage(s) for s in (2, 3, 4)}
+    print("\n" + table(list(rs.values())))
+    for r in rs.values():
+        _clean(r)
+    f2, f3, f4 = (rs[s].f_manip_Nm for s in (2, 3, 4))
+    assert f3 < 0.5 * f2  # friction compensation: stage 2 carries the arms' 2 x 0.066 N.m of friction
+    assert f4 < 0.6 * f3  # inertia manipulation
+    assert rs[3].c_app_Nm < 0.3 * rs[2].c_app_Nm
+    assert rs[3].m_app_kgm2 / rs[4].m_app_kgm2 == pytest.approx(1 + TABLE_3_2.k_f, rel=0.2)  # M_v = M_t / (1 + K_f), 3.22
+    for s in (2, 3):  # rigid coupling in contact (stage 4 oscillates against the rigid post: make bench-experiments)
+        r = rs[s]
+        _rests(r)
+        assert r.dx_contact_max_rad < 2e-3
+        assert r.f_master_contact_Nm > 0.05  # the operator's push reaches the post
+        assert r.fsum_contact_mean_Nm < 0.25 * PUSH_NM  # f_m = -f_s within the joints' Coulomb friction (0.066 N.m)
+
+
+def test_sim_stage5_position_limit_holds_common_coordinate():
+    r = run_stage(5)
+    print("\n" + table([r]))
+    _clean(r)
+    assert r.limit_active_frac > 0.95  # the position limit replaced the common-coordinate function
+    assert -TABLE_3_2.x_max_rad - 0.03 < r.xplus_min_rad  # overshoot at the stopper below 30 mrad
+    assert -TABLE_3_2.x_max_rad - 0.025 < r.xplus_hold_rad < -TABLE_3_2.x_max_rad  # held just past x_max
+    assert r.k_plus_Nm_rad == pytest.approx(TABLE_3_2.k_plus, rel=0.3)  # a stopper of stiffness K_+
+
+
+def test_sim_stage2_touching_at_2kHz():
+    r = run_stage(2, 5e-4)
+    print("\n" + table([r]))
+    _clean(r)
+    _rests(r)
+    assert r.dx_contact_max_rad < 2e-3
+    assert r.fsum_contact_mean_Nm < 0.25 * PUSH_NM
+
+
+def test_sim_run_repeats_bit_for_bit():
+    """The same short run twice (start-up, then 300 cycles of stage 3 under a scripted push): identical host traces."""
+    push = ExternalForceConfig("master_arm", (LEVER_M, 0.0, 0.0), (0.0, 1.0, 0.0), "sine", 2.0, start_s=0.05,
+                               duration_s=0.125, freq_hz=8.0)
+    rig = dataclasses.replace(load_rig("bilateral"), external_forces=(push,))
+
+    def once():
+        ctrl = FunctionSetController(BilateralController(3, coulomb_Nm=rig_coulomb_Nm(rig)).fs)
+        return run_on_sim(rig, ctrl, load_robot(ROBOT_FILE), 300, startup_margin_s=0.05)
+
+    a, b = once(), once()
+    assert a.host_trace.shape == (300, 10) and np.array_equal(a.host_trace, b.host_trace)
+    assert a.startup_sim_s == b.startup_sim_s and np.array_equal(a.sim_trace["pos_rad"], b.sim_trace["pos_rad"])
+    assert np.ptp(a.host_trace[:, 2]) > 0.02  # the push moved the pair (a trace of a pair at rest would prove little)
+    assert a.drive_interface.stats.missing == 0 and a.drive_interface.stats.late == 0
+
+
+def test_sim_run_refuses_a_robot_that_is_not_the_rig_and_a_late_start_up(tmp_path):
+    robot, rig = load_robot(ROBOT_FILE), load_rig("bilateral")
+    swapped = dataclasses.replace(robot, joints=robot.joints[::-1])
+    with pytest.raises(ValueError, match=r"joints \(name, node\) \[\('slave', 2\), \('master', 1\)\] are not rig 'bilateral'"):
+        run_on_sim(rig, FunctionSetController(BilateralController(2).fs), swapped, 10)
+    with pytest.raises(DriveError, match="start-up of robot 'bilateral' took .* more than startup_margin_s 0.005 s"):
+        run_on_sim(rig, FunctionSetController(BilateralController(2).fs), robot, 10, startup_margin_s=0.005,
+                   report=tmp_path / "r")
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert s["status"] == "error" and "startup_margin_s" in s["error"]

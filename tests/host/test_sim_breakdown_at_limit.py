@@ -54,4 +54,4 @@ def test_sim_breakdown_at_velocity_limit_4_20():
     assert drift < 3e-3  # the coupling still holds, robot 4 passive
     assert v1_after <= 2.0
     assert r.v_true[(r.ts > t_brk + 0.1) & (r.ts < sc.tl.end_s)].min() > 1.8  # the loads are still conveyed
-    assert r.missing <= 5  # deadlines are wall-clock (simrun): a loaded machine may miss a cycle; seen 0
+    assert r.missing == 0  # no wall-clock deadline in the run (simrun: lockstep, host in the simulator's thread)

@@ -50,4 +50,4 @@ def test_sim_velocity_limit_4_19():
     assert g[0] > 0.2 and g[1] > 0.2  # both grasps held throughout: the measured internal force never near zero
     assert np.all(c > 0.05)  # and no contact lost for 10 ms in pybullet
     assert r.coupling_ptp_m(t_on, sc.tl.end_s) < 3e-3
-    assert r.missing <= 5  # deadlines are wall-clock (simrun): a loaded machine may miss a cycle; seen 0
+    assert r.missing == 0  # no wall-clock deadline in the run (simrun: lockstep, host in the simulator's thread)

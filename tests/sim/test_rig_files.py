@@ -14,7 +14,12 @@ import pytest
 from acceldrive.sim.rig import RIGS_DIR, RigError, load_rig
 from acceldrive.sim.world import PhysicsWorld
 
-RIGS = ["flywheel", "bilateral", "linear4", "linear4_long", "biped3d", "biped2d"]
+# every rig file in hil_sim/rigs (checked below, so a new rig cannot be left out)
+RIGS = ["flywheel", "bilateral", "linear4", "linear4_long", "biped3d", "biped2d", "biped2d_slope", "twoarm"]
+
+
+def test_the_rig_list_names_every_rig_file():
+    assert sorted(RIGS) == sorted(p.stem for p in RIGS_DIR.glob("*.toml"))
 
 
 @pytest.fixture()

@@ -116,7 +116,7 @@ def read_hex(path: Path) -> dict[int, int]:
     mem, upper = {}, 0
     for line in path.read_text().split():
         raw = bytes.fromhex(line[1:])
-        n, addr, kind, data = raw[0], (raw[1] << 8) | raw[2], raw[3], raw[4:4 + raw[0]]
+        addr, kind, data = (raw[1] << 8) | raw[2], raw[3], raw[4:4 + raw[0]]
         assert sum(raw) & 0xFF == 0, f"{path}: bad checksum in {line}"
         if kind == 0:
             for i, b in enumerate(data):

@@ -5,6 +5,7 @@
     di = DriveInterface({"main": bus}, robot, clock=clock)   # buses are handed in, never opened here
     di.start()                                                # discover, versions, parameters, enable
     di.run(controller, n_cycles=1000)                         # controller(JointStates) -> acc refs (rad/s^2)
+    # robots with [[sensor]] tables: JointStates.sensors (SensorStates) carries force plates and IMUs
 """
 
 from .interface import (
@@ -18,13 +19,14 @@ from .interface import (
     JointStates,
     LoopStats,
     ParamRefused,
+    SensorStates,
     VersionMismatch,
     WallClock,
 )
-from .robot import BusSpec, JointSpec, RobotDescription, RobotError, load_robot, robot_from_dict
+from .robot import SENSOR_KINDS, BusSpec, JointSpec, RobotDescription, RobotError, SensorSpec, load_robot, robot_from_dict
 
 __all__ = [
     "Clock", "DriveError", "DriveFault", "DriveInfo", "DriveInterface", "DriveNotFound", "EnableFailed",
-    "JointStates", "LoopStats", "ParamRefused", "VersionMismatch", "WallClock", "BusSpec", "JointSpec",
-    "RobotDescription", "RobotError", "load_robot", "robot_from_dict",
+    "JointStates", "LoopStats", "ParamRefused", "SensorStates", "VersionMismatch", "WallClock", "BusSpec", "JointSpec",
+    "RobotDescription", "RobotError", "SENSOR_KINDS", "SensorSpec", "load_robot", "robot_from_dict",
 ]

@@ -10,10 +10,11 @@ Start-up (each step raises before anything is enabled):
      Heartbeat and Identity frames; a joint without answer -> ``DriveNotFound``.
   2. ``check_versions``: protocol major must equal the robot's, minor >= it; firmware
      >= ``firmware_min``; otherwise ``VersionMismatch`` naming joint, node and versions.
-  3. ``configure``: Set then Get of every parameter (the joint's reference group, slot,
-     frame forms, encoder counts and gear ratio, then its ``params``); a refused value
-     is reported with its result code (``ParamRefused``, all refusals in one error); a
-     value read back different from the one set fails as well.
+  3. ``configure``: Get, and Set then Get where the drive holds another value, of every
+     parameter (the joint's reference group, slot, frame forms, encoder counts and gear
+     ratio, then its ``params``), all drives side by side (one request per drive in
+     flight); a refused value is reported with its result code (``ParamRefused``, all
+     refusals in one error); a value read back different from the one set fails as well.
   4. ``enable``: Command Enable, CommandAck Ok and state Enabled from every drive.
 
 One host cycle (``cycle``), period T = 1 / rate_hz, ``cycle_order="sync_wait_ref"`` (default):
@@ -22,16 +23,32 @@ One host cycle (``cycle``), period T = 1 / rate_hz, ``cycle_order="sync_wait_ref
   (positions unwrapped by int32 difference, motor side / gear ratio) -> controller ->
   acceleration references clipped to acc_max_rad_s2 -> one group frame per (bus, group),
   each with its E2E counter (0..14) and CRC -> sent.
-Joint side: q = 2 pi counts / counts_per_rev / N, q' = w / N, torques x N (N = gear ratio).
+Joint side: q = home + 2 pi counts / counts_per_rev / N, q' = w / N, torques x N (N = gear ratio).
 Signs as the firmware's observers (firmware/core/dob.h): J w' = K_t I - tau_dis, and
 tau_reac is the load torque tau_l, so the external torque on a joint is -tau_reac
 (``JointStates.tau_ext_Nm``), which is what function controllers call f.
+``begin_cycle`` / ``end_cycle(poll=True)``: the two halves of a ``sync_wait_ref`` cycle for a host
+driven from outside (a lockstep simulator's thread calls them: acceldrive.drive.simrig).
+``lockstep=True`` (default: with ``sync_ref_wait``): the bus is a lockstep simulator, which moves
+one host cycle per SYNC batch; every wait for an answer during start-up then closes a batch.
 ``cycle_order="sync_ref_wait"``: SYNC k, then at once the references computed from the
 feedback of SYNC k-1, then the feedback of SYNC k is collected (one cycle more latency;
 this is the batch the lockstep simulator waits for: a SYNC followed by the references).
+Sensor boards (the robot's ``[[sensor]]`` tables: force plates, IMUs) send no Heartbeat and take
+no parameters: start-up leaves them alone.  Each cycle their frames answering this SYNC
+(SensForce / SensImu with SyncEcho = k mod 256) are collected with the drives' feedback, under
+the same deadline and the same late / missing / stale accounting (``sensor_*`` counters), and
+handed to the controller as ``JointStates.sensors`` (:class:`SensorStates`: last good values,
+``fresh`` per sensor).  A sensor frame that does not decode (length, range) or comes from a node
+declared as the other kind is counted (``malformed``, ``per_sensor_malformed``) and dropped.
+A sensor reporting StSensorFault, or missing ``sensor_missing_limit`` (default: ``missing_limit``)
+cycles in a row, is marked in ``SensorStates.fault``; sensor faults never trigger the drives'
+fault policy (the controller decides what a lost foot sensor means).
 Counted and reported (``stats``): late feedback (after the deadline: dropped, and
 recognised by its echo of the previous SYNC when read at the next cycle), missing feedback (cycles without usable feedback, late ones included), stale echoes, malformed frames (by error), drives
-in fault, cycle overruns (cycle work longer than T), the cycle time.
+in fault, cycle overruns (cycle work longer than T), the cycle time (wall time, ``time.perf_counter``,
+whatever clock paces the loop: with a simulator's clock it says whether the host would keep its rate
+in real time).
 Fault policy: ``stop`` (default) disables every drive and raises ``DriveFault``;
 ``report`` passes the fault to the controller (``JointStates.fault``) and keeps going,
 sending 0 to the faulty joint.  A drive missing ``missing_limit`` cycles in a row counts
@@ -59,7 +76,7 @@ from acceldrive.protocol import (
     unwrap_counts,
 )
 
-from .robot import RobotDescription
+from .robot import SENSOR_KINDS, RobotDescription
 
 __all__ = [
     "Clock",
@@ -72,6 +89,7 @@ __all__ = [
     "DriveFault",
     "DriveInfo",
     "JointStates",
+    "SensorStates",
     "LoopStats",
     "DriveInterface",
 ]
@@ -140,6 +158,28 @@ class DriveInfo:
 
 
 @dataclass
+class SensorStates:
+    """The robot's sensor boards in one cycle, by sensor name (robot description order).
+
+    Values are the last ones received in time (zeros before the first); ``fresh`` says whether
+    this cycle's frame arrived before the deadline."""
+
+    cycle: int
+    force_N: dict[str, np.ndarray]  # force sensor -> normal force at its points (sensor-point order), N
+    attitude_rad: dict[str, np.ndarray]  # IMU -> (roll, pitch), Z-Y-X, world frame, no yaw
+    rate_rad_s: dict[str, np.ndarray]  # IMU -> (roll rate, pitch rate)
+    fresh: dict[str, bool]
+    saturated: dict[str, bool]  # force sensor: StSaturated (a value clipped at the sensor's range)
+    fault: dict[str, bool]  # StSensorFault, or missing missing_limit cycles in a row
+
+    def copy(self, cycle: int) -> "SensorStates":
+        return SensorStates(cycle, {k: v.copy() for k, v in self.force_N.items()},
+                            {k: v.copy() for k, v in self.attitude_rad.items()},
+                            {k: v.copy() for k, v in self.rate_rad_s.items()},
+                            {k: False for k in self.fresh}, dict(self.saturated), dict(self.fault))
+
+
+@dataclass
 class JointStates:
     """What the controller gets each cycle, joint side, arrays in the robot's joint order."""
 
@@ -155,6 +195,7 @@ class JointStates:
     fault: np.ndarray  # bool: drive in fault (status bit, heartbeat or missing)
     enabled: np.ndarray  # bool
     rx_time_s: float = math.nan  # latest receive timestamp of this cycle's feedback (the bus's clock: the simulator's time there)
+    sensors: SensorStates | None = None  # the robot's sensor boards (None when it declares none)
 
     @property
     def tau_ext_Nm(self) -> np.ndarray:
@@ -176,6 +217,13 @@ class LoopStats:
     cycle_time_sum_s: float = 0.0
     per_joint_missing: dict[str, int] = field(default_factory=dict)
     per_joint_late: dict[str, int] = field(default_factory=dict)
+    sensor_late: int = 0
+    sensor_missing: int = 0
+    sensor_stale: int = 0
+    sensor_faults: int = 0
+    per_sensor_missing: dict[str, int] = field(default_factory=dict)
+    per_sensor_late: dict[str, int] = field(default_factory=dict)
+    per_sensor_malformed: dict[str, int] = field(default_factory=dict)
 
     def report(self) -> dict:
         mean = self.cycle_time_sum_s / self.cycles if self.cycles else 0.0
@@ -183,7 +231,10 @@ class LoopStats:
                 "overruns": self.overruns, "malformed": dict(self.malformed), "faults": self.faults,
                 "clipped_refs": self.clipped_refs, "cycle_time_mean_us": mean * 1e6,
                 "cycle_time_max_us": self.cycle_time_max_s * 1e6,
-                "per_joint_missing": dict(self.per_joint_missing), "per_joint_late": dict(self.per_joint_late)}
+                "per_joint_missing": dict(self.per_joint_missing), "per_joint_late": dict(self.per_joint_late),
+                "sensor_late": self.sensor_late, "sensor_missing": self.sensor_missing, "sensor_stale": self.sensor_stale,
+                "sensor_faults": self.sensor_faults, "per_sensor_missing": dict(self.per_sensor_missing),
+                "per_sensor_late": dict(self.per_sensor_late), "per_sensor_malformed": dict(self.per_sensor_malformed)}
 
 
 Controller = Callable[[JointStates], np.ndarray]
@@ -203,6 +254,8 @@ class DriveInterface:
         missing_limit: int = 3,
         reply_timeout_s: float = 0.2,
         cycle_order: str = "sync_wait_ref",
+        lockstep: bool | None = None,
+        sensor_missing_limit: int | None = None,
     ) -> None:
         missing = [b for b in robot.buses if b not in buses]
         if missing:
@@ -210,6 +263,8 @@ class DriveInterface:
         if cycle_order not in ("sync_wait_ref", "sync_ref_wait"):
             raise DriveError(f"cycle_order must be 'sync_wait_ref' or 'sync_ref_wait', got {cycle_order!r}")
         self.cycle_order = cycle_order
+        # a lockstep simulator moves one host cycle per SYNC batch: every wait for an answer closes one
+        self.lockstep = (cycle_order == "sync_ref_wait") if lockstep is None else bool(lockstep)
         if fault_policy not in ("stop", "report"):
             raise DriveError(f"fault_policy must be 'stop' or 'report', got {fault_policy!r}")
         self.buses = dict(buses)
@@ -219,6 +274,7 @@ class DriveInterface:
         self.period_s = 1.0 / robot.rate_hz
         self.fb_deadline_s = 0.7 * self.period_s if fb_deadline_s is None else float(fb_deadline_s)
         self.missing_limit = int(missing_limit)
+        self.sensor_missing_limit = self.missing_limit if sensor_missing_limit is None else int(sensor_missing_limit)
         self.reply_timeout_s = float(reply_timeout_s)
         n = len(robot.joints)
         self.n = n
@@ -231,8 +287,20 @@ class DriveInterface:
         self._e2e: dict[tuple[str, int], int] = {}
         self._enabled = np.zeros(n, dtype=bool)
         self._fault = np.zeros(n, dtype=bool)
+        sens = robot.sensors
+        self._sensor_by_bus_node = {(x.bus, x.node): k for k, x in enumerate(sens)}
+        self._sensor_missing_run = [0] * len(sens)
+        sensor_states = None
+        if sens:
+            forces = [x for x in sens if x.kind == "force"]
+            imus = [x for x in sens if x.kind == "imu"]
+            sensor_states = SensorStates(0, {x.name: np.zeros(x.points) for x in forces},
+                                         {x.name: np.zeros(2) for x in imus}, {x.name: np.zeros(2) for x in imus},
+                                         {x.name: False for x in sens}, {x.name: False for x in forces},
+                                         {x.name: False for x in sens})
         self._last = JointStates(0, 0.0, self.period_s, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
-                                 np.zeros(n), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
+                                 np.zeros(n), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
+                                 sensors=sensor_states)
         # reference groups: (bus, group) -> (form, [(slot, joint index)])
         self._groups: dict[tuple[str, int], tuple[str, list[tuple[int, int]]]] = {}
         for i, j in enumerate(robot.joints):
@@ -246,6 +314,8 @@ class DriveInterface:
         self._rx_ts = math.nan
         self._refs_on = False
         self._prev_cycle_k: int | None = None  # counter of the previous loop cycle's SYNC (not a flush)
+        self._cycle_t = 0.0  # clock time of this cycle's SYNC (begin_cycle)
+        self._work_s = 0.0
 
     # ------------------------------------------------------------------ frames in
     def _count_malformed(self, err: Exception) -> None:
@@ -257,6 +327,14 @@ class DriveInterface:
             return PROTOCOL.decode_frame(msg)
         except ProtocolError as e:
             self._count_malformed(e)
+            try:
+                name, node = PROTOCOL.split_id(msg.arbitration_id)
+            except ProtocolError:
+                return None
+            k = self._sensor_by_bus_node.get((bus, node))
+            if k is not None and name in SENSOR_KINDS.values():
+                sname = self.robot.sensors[k].name
+                self.stats.per_sensor_malformed[sname] = self.stats.per_sensor_malformed.get(sname, 0) + 1
             return None
 
     def _handle_status(self, bus: str, d) -> int | None:
@@ -276,11 +354,12 @@ class DriveInterface:
             info.hw_type = int(v["HwType"])
         return i
 
-    def _drain(self, bus: str, until_s: float, want: Callable | None = None):
-        """Read frames on `bus` until `until_s` (clock time) or until want(decoded) returns True."""
+    def _drain(self, bus: str, until_s: float, want: Callable | None = None, poll: bool = False):
+        """Read frames on `bus` until `until_s` (clock time) or until want(decoded) returns True;
+        ``poll``: every frame already received, no waiting."""
         b = self.buses[bus]
         while True:
-            rest = until_s - self.clock.now()
+            rest = 0.0 if poll else until_s - self.clock.now()
             msg = b.recv(timeout=max(0.0, rest))
             if msg is None:
                 return None
@@ -294,13 +373,13 @@ class DriveInterface:
                 self._handle_status(bus, d)
             if want is not None and want(d):
                 return d
-            if self.clock.now() >= until_s:
+            if not poll and self.clock.now() >= until_s:
                 return None
 
     def _await(self, bus: str, until_s: float, want: Callable):
         """Wait for an answer; with ``sync_ref_wait`` keep closing batches (a lockstep simulator moves
         one cycle per SYNC, and answers come a cycle later), else just listen."""
-        if self.cycle_order != "sync_ref_wait":
+        if not self.lockstep:
             return self._drain(bus, until_s, want)
         while True:
             self._flush_batch()
@@ -348,42 +427,88 @@ class DriveInterface:
                 ("gear_ratio", j.gear_ratio)]
         return plan + [(k, v) for k, v in j.params.items() if k not in dict(plan)]
 
-    def _param_txn(self, i: int, op: str, name: str, value: float = 0.0):
-        j = self.robot.joints[i]
-        desc = PARAMS[name]
-        raw = pack_param_value(desc.type, value) if op == "Set" else 0
-        self.buses[j.bus].send(PROTOCOL.make_param_req(j.node, op, desc.id, desc.type.upper(), raw))
+    def _param_round(self, ops: list[tuple[int, str, str, float]]) -> dict[int, tuple[str, float]]:
+        """One parameter request to each of several joints at once (at most one per drive), then the
+        answers: {joint index: (result code name, value read back)}. DriveNotFound names who did not answer."""
+        for i, op, name, value in ops:
+            j = self.robot.joints[i]
+            desc = PARAMS[name]
+            raw = pack_param_value(desc.type, value) if op == "Set" else 0
+            self.buses[j.bus].send(PROTOCOL.make_param_req(j.node, op, desc.id, desc.type.upper(), raw))
         end = self.clock.now() + self.reply_timeout_s
-        d = self._await(j.bus, end, lambda d: d.name == "ParamResp" and d.node == j.node and int(d.values["PsId"]) == desc.id)
-        if d is None:
-            raise DriveNotFound(f"{j.name} (node {j.node}): no ParamResp to {op} {name} within {self.reply_timeout_s:g} s")
-        code = PROTOCOL.choices("ParamResp", "PsResult").get(int(d.values["PsResult"]), str(d.values["PsResult"]))
-        return code, unpack_param_value(desc.type, int(d.values["PsValue"]))
+        answers: dict[int, tuple[str, float]] = {}
+        codes = PROTOCOL.choices("ParamResp", "PsResult")
+        for bus in self.robot.buses:
+            waiting = {(self.robot.joints[i].node, PARAMS[name].id): (i, name) for i, _, name, _ in ops
+                       if self.robot.joints[i].bus == bus}
+
+            def take(d, waiting=waiting) -> bool:
+                if d.name == "ParamResp":
+                    hit = waiting.pop((d.node, int(d.values["PsId"])), None)
+                    if hit is not None:
+                        i, name = hit
+                        answers[i] = (codes.get(int(d.values["PsResult"]), str(d.values["PsResult"])),
+                                      unpack_param_value(PARAMS[name].type, int(d.values["PsValue"])))
+                return not waiting
+
+            if waiting:
+                self._await(bus, end, take)
+        lost = [f"{self.robot.joints[i].name} (node {self.robot.joints[i].node}): no ParamResp to {op} {name}"
+                for i, op, name, _ in ops if i not in answers]
+        if lost:
+            raise DriveNotFound(f"within {self.reply_timeout_s:g} s: " + "; ".join(lost))
+        return answers
+
+    @staticmethod
+    def _same(name: str, got: float, value: float) -> bool:
+        want = float(np.float32(value)) if PARAMS[name].type == "f32" else value
+        return math.isclose(float(got), float(want), rel_tol=1e-6, abs_tol=1e-9)
 
     def configure(self) -> dict[str, dict[str, float]]:
-        """Upload and verify every joint's parameters; ParamRefused lists each refusal with its result code."""
+        """Upload and verify every joint's parameters; ParamRefused lists each refusal with its result code.
+
+        Each parameter is read first and set only when the drive holds another value, then read back
+        (a drive that keeps its parameters, or the simulator's, which boots with the rig's, needs
+        reads only).  The drives are handled side by side: a round sends one request to every drive
+        and waits for all answers, so start-up takes a few round trips per parameter, not one per
+        parameter and joint (on the lockstep simulator every round trip is host cycles on a bus
+        loaded with feedback: 10 biped drives, about 8 cycles per round)."""
         refusals: list[tuple[str, str, float, str]] = []
-        readback: dict[str, dict[str, float]] = {}
-        for i, j in enumerate(self.robot.joints):
-            readback[j.name] = {}
-            for name, value in self._param_plan(i):
-                code, _ = self._param_txn(i, "Set", name, value)
+        readback: dict[str, dict[str, float]] = {j.name: {} for j in self.robot.joints}
+        plans = [self._param_plan(i) for i in range(self.n)]
+        for r in range(max((len(p) for p in plans), default=0)):
+            items = [(i, p[r][0], float(p[r][1])) for i, p in enumerate(plans) if r < len(p)]
+            first = self._param_round([(i, "Get", name, 0.0) for i, name, _ in items])
+            sets = [(i, "Set", name, value) for i, name, value in items
+                    if first[i][0] != "Ok" or not self._same(name, first[i][1], value)]
+            for i, name, _ in items:
+                readback[self.robot.joints[i].name][name] = float(first[i][1])
+            if not sets:
+                continue
+            set_ans = self._param_round(sets)
+            gets = []
+            for i, _, name, value in sets:
+                code, _ = set_ans[i]
                 if code != "Ok":
-                    refusals.append((j.name, name, float(value), code))
+                    refusals.append((self.robot.joints[i].name, name, value, code))
+                else:
+                    gets.append((i, "Get", name, 0.0))
+            get_ans = self._param_round(gets)
+            for i, _, name, value in sets:
+                if i not in get_ans:
                     continue
-                code, got = self._param_txn(i, "Get", name)
-                want = float(np.float32(value)) if PARAMS[name].type == "f32" else value
-                if code != "Ok" or not math.isclose(float(got), float(want), rel_tol=1e-6, abs_tol=1e-9):
-                    refusals.append((j.name, name, float(value), f"verify failed (read {got}, {code})"))
-                readback[j.name][name] = float(got)
+                code, got = get_ans[i]
+                if code != "Ok" or not self._same(name, got, value):
+                    refusals.append((self.robot.joints[i].name, name, value, f"verify failed (read {got}, {code})"))
+                readback[self.robot.joints[i].name][name] = float(got)
         if refusals:
             raise ParamRefused(refusals)
         return readback
 
     def _flush_batch(self) -> None:
-        """sync_ref_wait: close the frames just sent with a SYNC (and zero references once enabled),
+        """lockstep: close the frames just sent with a SYNC (and zero references once enabled),
         the batch a lockstep simulator waits for before it moves on (requests belong to that batch)."""
-        if self.cycle_order != "sync_ref_wait":
+        if not self.lockstep:
             return
         if self._t0 is None:
             self._t0 = self.clock.now()
@@ -453,7 +578,7 @@ class DriveInterface:
     def _apply_feedback(self, i: int, v: dict, st: JointStates) -> None:
         j = self.robot.joints[i]
         self._abs_counts[i] = unwrap_counts(self._abs_counts[i], int(v["PosCounts"]))
-        st.pos_rad[i] = TWO_PI * self._abs_counts[i] / j.counts_per_rev / j.gear_ratio
+        st.pos_rad[i] = j.home_pos_rad + TWO_PI * self._abs_counts[i] / j.counts_per_rev / j.gear_ratio
         st.vel_rad_s[i] = float(v["MotorVel"]) / j.gear_ratio
         st.tau_dis_Nm[i] = float(v["MotorTauDis"]) * j.gear_ratio
         st.tau_reac_Nm[i] = float(v["MotorTauReac"]) * j.gear_ratio
@@ -462,20 +587,29 @@ class DriveInterface:
         if v["StFault"] or v["StEncoderError"]:
             st.fault[i] = True
 
-    def read_feedback(self, counter: int, t_sync: float) -> JointStates:
-        """Collect this cycle's feedback from every bus until the deadline."""
+    def read_feedback(self, counter: int, t_sync: float, poll: bool = False) -> JointStates:
+        """Collect this cycle's feedback from every bus until the deadline (``poll``: what has arrived)."""
         prev = self._last
         st = JointStates(counter, t_sync - (self._t0 or t_sync), self.period_s, prev.pos_rad.copy(), prev.vel_rad_s.copy(),
                          prev.tau_dis_Nm.copy(), prev.tau_reac_Nm.copy(), prev.cur_A.copy(), np.zeros(self.n, dtype=bool),
                          self._fault.copy(), prev.enabled.copy())
+        ss = prev.sensors.copy(counter) if prev.sensors is not None else None
+        st.sensors = ss
         echo = counter & 0xFF
-        deadline = t_sync + self.fb_deadline_s
+        deadline = math.inf if poll else t_sync + self.fb_deadline_s
         parts: dict[int, dict] = {}
         for bus in self.robot.buses:
             want = {i for i, j in enumerate(self.robot.joints) if j.bus == bus}
             got: set[int] = set()
+            s_want = {k for k, x in enumerate(self.robot.sensors) if x.bus == bus}
+            s_got: set[int] = set()
 
-            def take(d, bus=bus, want=want, got=got) -> bool:
+            def take(d, bus=bus, want=want, got=got, s_want=s_want, s_got=s_got) -> bool:
+                if d.name in ("SensForce", "SensImu"):
+                    k = self._take_sensor(bus, d, echo, deadline, ss, prev.sensors)
+                    if k is not None:
+                        s_got.add(k)
+                    return got >= want and s_got >= s_want
                 if d.name not in ("FbFd", "FbMotion", "FbTorque"):
                     return False
                 i = self._by_bus_node.get((bus, d.node))
@@ -511,10 +645,12 @@ class DriveInterface:
                     got.add(i)
                     if not st.rx_time_s >= self._rx_ts:
                         st.rx_time_s = self._rx_ts
-                return got >= want
+                return got >= want and s_got >= s_want
 
-            if want:
-                self._drain(bus, deadline, take)
+            if want or s_want:
+                self._drain(bus, deadline, take, poll)
+        if ss is not None:
+            self._sensor_accounting(ss, prev.sensors)
         for i in range(self.n):
             if st.fresh[i]:
                 self._missing_run[i] = 0
@@ -534,6 +670,55 @@ class DriveInterface:
         self._fault = st.fault.copy()
         self._last = st
         return st
+
+    def _take_sensor(self, bus: str, d, echo: int, deadline: float, ss: SensorStates,
+                     prev: SensorStates) -> int | None:
+        """One sensor frame into ``ss``; the sensor's index when it is this cycle's frame (in time or late)."""
+        k = self._sensor_by_bus_node.get((bus, d.node))
+        if k is None:
+            return None
+        spec = self.robot.sensors[k]
+        if d.name != spec.message:  # a frame of the other kind from this node: not what the robot describes
+            self.stats.malformed["WrongSensorKind"] = self.stats.malformed.get("WrongSensorKind", 0) + 1
+            self.stats.per_sensor_malformed[spec.name] = self.stats.per_sensor_malformed.get(spec.name, 0) + 1
+            return None
+        e = int(d.values["SyncEcho"])
+        if e != echo:
+            if (self._prev_cycle_k is not None and e == self._prev_cycle_k & 0xFF == (echo - 1) & 0xFF
+                    and not prev.fresh[spec.name]):
+                self.stats.sensor_late += 1  # the previous cycle's frame after its deadline (counted missing then)
+                self.stats.per_sensor_late[spec.name] = self.stats.per_sensor_late.get(spec.name, 0) + 1
+            else:
+                self.stats.sensor_stale += 1
+            return None
+        if self.clock.now() > deadline:
+            self.stats.sensor_late += 1
+            self.stats.per_sensor_late[spec.name] = self.stats.per_sensor_late.get(spec.name, 0) + 1
+            return k
+        v = d.values
+        if spec.kind == "force":
+            ss.force_N[spec.name][:] = [float(v[f"Force{p}"]) for p in range(spec.points)]
+            ss.saturated[spec.name] = bool(v["StSaturated"])
+            ss.fault[spec.name] = bool(v["StSensorFault"])
+        else:
+            ss.attitude_rad[spec.name][:] = (float(v["Roll"]), float(v["Pitch"]))
+            ss.rate_rad_s[spec.name][:] = (float(v["RollRate"]), float(v["PitchRate"]))
+            ss.fault[spec.name] = False
+        ss.fresh[spec.name] = True
+        return k
+
+    def _sensor_accounting(self, ss: SensorStates, prev: SensorStates) -> None:
+        for k, spec in enumerate(self.robot.sensors):
+            if ss.fresh[spec.name]:
+                self._sensor_missing_run[k] = 0
+            else:
+                self._sensor_missing_run[k] += 1
+                self.stats.sensor_missing += 1
+                self.stats.per_sensor_missing[spec.name] = self.stats.per_sensor_missing.get(spec.name, 0) + 1
+                if self._sensor_missing_run[k] >= self.sensor_missing_limit:
+                    ss.fault[spec.name] = True
+            if ss.fault[spec.name] and not prev.fault[spec.name]:
+                self.stats.sensor_faults += 1
 
     def make_references(self, acc_ref_rad_s2: np.ndarray, fault: np.ndarray | None = None) -> list[tuple[str, can.Message]]:
         """Pure: joint acceleration references -> [(bus, group frame)], E2E counters advanced."""
@@ -565,8 +750,57 @@ class DriveInterface:
             self.disable(quiet=True)
             raise DriveFault(f"drive fault on {names}; all drives disabled (fault policy 'stop')")
 
+    def set_clock(self, clock: Clock) -> None:
+        """Change the clock that paces the loop (e.g. to a simulator's after a wall-clock start-up); the time
+        base restarts: the next SYNC is t = 0 (JointStates.t_s, HostTime)."""
+        self.clock = clock
+        self._t0 = None
+
+    def begin_cycle(self) -> None:
+        """First half of a ``sync_wait_ref`` cycle: SYNC k on every bus.  With :meth:`end_cycle` this lets
+        a host be driven from outside, e.g. from a lockstep simulator's thread (acceldrive.drive.simrig)."""
+        if self.cycle_order != "sync_wait_ref":
+            raise DriveError("begin_cycle / end_cycle are the halves of cycle_order 'sync_wait_ref'")
+        w0 = time.perf_counter()
+        t = self.clock.now()
+        if self._t0 is None:
+            self._t0 = t
+        self._cycle_t = t
+        host_us = int(round((t - self._t0) * 1e6))
+        for bus, spec in self.robot.buses.items():
+            self.buses[bus].send(PROTOCOL.make_sync(self._sync_counter, host_us, fd_bus=spec.fd))
+        self._work_s = time.perf_counter() - w0
+
+    def end_cycle(self, controller: Controller, *, poll: bool = False) -> JointStates:
+        """Second half: this SYNC's feedback (until the deadline; ``poll``: only what has already arrived,
+        no waiting), controller, references.  The cycle time counted is the wall time spent in both halves."""
+        w0 = time.perf_counter()
+        k = self._sync_counter
+        st = self.read_feedback(k, self._cycle_t, poll)
+        self._check_fault(st)
+        acc = controller(st)
+        for bus, msg in self.make_references(acc, st.fault):
+            self.buses[bus].send(msg)
+        self._close_cycle(k, self._work_s + time.perf_counter() - w0)
+        return st
+
+    def _close_cycle(self, k: int, dt: float) -> None:
+        self._sync_counter = (k + 1) & 0xFFFF
+        self._prev_cycle_k = k
+        self.stats.cycles += 1
+        self.stats.cycle_time_sum_s += dt
+        self.stats.cycle_time_max_s = max(self.stats.cycle_time_max_s, dt)
+        if dt > self.period_s:
+            self.stats.overruns += 1
+
     def cycle(self, controller: Controller) -> JointStates:
         """One host cycle: SYNC, feedback, controller, references (order: ``cycle_order``)."""
+        if self.cycle_order == "sync_wait_ref":
+            self.begin_cycle()
+            return self.end_cycle(controller)
+        # sync_ref_wait: references from the feedback of the previous SYNC go right after this SYNC, then
+        # this cycle's feedback is collected for the next one (one cycle more latency, no wait before sending)
+        w0 = time.perf_counter()
         t = self.clock.now()
         if self._t0 is None:
             self._t0 = t
@@ -574,29 +808,13 @@ class DriveInterface:
         host_us = int(round((t - self._t0) * 1e6))
         for bus, spec in self.robot.buses.items():
             self.buses[bus].send(PROTOCOL.make_sync(k, host_us, fd_bus=spec.fd))
-        if self.cycle_order == "sync_wait_ref":
-            st = self.read_feedback(k, t)
-            self._check_fault(st)
-            acc = controller(st)
-            for bus, msg in self.make_references(acc, st.fault):
-                self.buses[bus].send(msg)
-        else:
-            # references from the feedback of the previous SYNC go right after this SYNC, then this
-            # cycle's feedback is collected for the next one (one cycle more latency, no wait before sending)
-            prev = self._last
-            self._check_fault(prev)
-            acc = controller(prev)
-            for bus, msg in self.make_references(acc, prev.fault):
-                self.buses[bus].send(msg)
-            st = self.read_feedback(k, t)
-        self._sync_counter = (k + 1) & 0xFFFF
-        self._prev_cycle_k = k
-        dt = self.clock.now() - t
-        self.stats.cycles += 1
-        self.stats.cycle_time_sum_s += dt
-        self.stats.cycle_time_max_s = max(self.stats.cycle_time_max_s, dt)
-        if dt > self.period_s:
-            self.stats.overruns += 1
+        prev = self._last
+        self._check_fault(prev)
+        acc = controller(prev)
+        for bus, msg in self.make_references(acc, prev.fault):
+            self.buses[bus].send(msg)
+        st = self.read_feedback(k, t)
+        self._close_cycle(k, time.perf_counter() - w0)
         return st
 
     def run(self, controller: Controller, n_cycles: int) -> LoopStats:

@@ -24,11 +24,20 @@ names and limits from protocol/params.toml)::
     pos_max_rad = 1.0
     vel_max_rad_s = 20.0
     acc_max_rad_s2 = 1500.0        # references are clipped to this
+    home_pos_rad = 0.0             # joint angle where the drive's count is 0 (incremental encoders: the
+                                   # pose at power-up, the host's homing); optional, default 0
     [joint.params]
     j_nominal_kgm2 = 0.000005
 
+    [[sensor]]                     # sensor boards: no Heartbeat, no parameters, one frame per SYNC
+    name = "sole_l"
+    kind = "force"                 # "force": SensForce (normal force at 1..4 points), "imu": SensImu
+    node = 20                      # sensor nodes 20..29 by convention (drives 1..19); unique per bus
+    bus = "main"                   # with the drives' nodes
+    points = 4                     # force only: how many of Force0..Force3 are used (sensor-point order)
+
 Joint-side conversion of motor-side feedback (gear ratio N = gear_ratio):
-    q = 2 pi counts / counts_per_rev / N,  q' = w_motor / N,  tau_joint = N tau_motor.
+    q = home_pos_rad + 2 pi counts / counts_per_rev / N,  q' = w_motor / N,  tau_joint = N tau_motor.
 """
 
 from __future__ import annotations
@@ -40,7 +49,11 @@ from pathlib import Path
 from acceldrive.protocol import PARAMS, PROTOCOL
 from acceldrive.tomlsource import read_toml
 
-__all__ = ["RobotError", "JointSpec", "BusSpec", "RobotDescription", "load_robot"]
+__all__ = ["RobotError", "JointSpec", "SensorSpec", "BusSpec", "RobotDescription", "load_robot", "SENSOR_KINDS"]
+
+#: sensor kind -> the protocol message it sends each SYNC
+SENSOR_KINDS = {"force": "SensForce", "imu": "SensImu"}
+FORCE_POINTS_MAX = 4  # SensForce carries Force0..Force3
 
 
 class RobotError(ValueError):
@@ -61,6 +74,20 @@ class JointSpec:
     vel_max_rad_s: float = math.inf
     acc_max_rad_s2: float = 1600.0
     params: dict[str, float] = field(default_factory=dict)
+    home_pos_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    name: str
+    kind: str  # a key of SENSOR_KINDS
+    node: int
+    bus: str
+    points: int = 0  # force: 1..4 used points; imu: 0
+
+    @property
+    def message(self) -> str:
+        return SENSOR_KINDS[self.kind]
 
 
 @dataclass(frozen=True)
@@ -77,6 +104,11 @@ class RobotDescription:
     rate_hz: float = 1000.0
     protocol: tuple[int, int] = PROTOCOL.version
     firmware_min: tuple[int, int, int] = (0, 0, 0)
+    sensors: tuple[SensorSpec, ...] = ()
+
+    @property
+    def sensor_names(self) -> list[str]:
+        return [s.name for s in self.sensors]
 
     @property
     def joint_names(self) -> list[str]:
@@ -90,7 +122,9 @@ class RobotDescription:
 
 
 _JOINT_KEYS = {"name", "node", "bus", "gear_ratio", "counts_per_rev", "ref_group", "ref_slot", "pos_min_rad",
-               "pos_max_rad", "vel_max_rad_s", "acc_max_rad_s2", "params"}
+               "pos_max_rad", "vel_max_rad_s", "acc_max_rad_s2", "params",
+               "home_pos_rad"}
+_SENSOR_KEYS = {"name", "kind", "node", "bus", "points"}
 
 
 def _num(d: dict, key: str, where: str, default=None, *, integer: bool = False):
@@ -188,8 +222,55 @@ def robot_from_dict(doc: dict, where: str = "<robot>") -> RobotDescription:
             raise RobotError(f"{w}: pos_min_rad {pmin} must be below pos_max_rad {pmax}")
         joints.append(JointSpec(jname, node, bus, gear, cpr, group, slot, pmin, pmax,
                                 _num(j, "vel_max_rad_s", w, math.inf), _num(j, "acc_max_rad_s2", w, 1600.0),
-                                {k2: float(v2) for k2, v2 in params.items()}))
-    return RobotDescription(name, tuple(joints), buses, rate, (proto[0], proto[1]), (fw_min[0], fw_min[1], fw_min[2]))
+                                {k2: float(v2) for k2, v2 in params.items()}, _num(j, "home_pos_rad", w, 0.0)))
+    sensors = _sensors(doc.get("sensor", []), where, buses, seen_nodes, seen_names)
+    return RobotDescription(name, tuple(joints), buses, rate, (proto[0], proto[1]), (fw_min[0], fw_min[1], fw_min[2]),
+                            sensors)
+
+
+def _sensors(sl, where: str, buses: dict[str, BusSpec], seen_nodes: set[tuple[str, int]],
+             joint_names: set[str]) -> tuple[SensorSpec, ...]:
+    """The [[sensor]] tables; nodes unique per bus together with the drives', names unique."""
+    if not isinstance(sl, list):
+        raise RobotError(f"{where}: sensor must be an array of tables ([[sensor]])")
+    out = []
+    names: set[str] = set()
+    for k, s in enumerate(sl):
+        w = f"{where} sensor #{k + 1}"
+        if not isinstance(s, dict):
+            raise RobotError(f"{w}: must be a table")
+        unknown = set(s) - _SENSOR_KEYS
+        if unknown:
+            raise RobotError(f"{w}: unknown keys {sorted(unknown)}")
+        sname = str(s.get("name", ""))
+        if not sname:
+            raise RobotError(f"{w}: missing key 'name'")
+        w = f"{where} sensor {sname!r}"
+        if sname in names or sname in joint_names:
+            raise RobotError(f"{w}: name used twice (sensor and joint names share one namespace)")
+        names.add(sname)
+        kind = s.get("kind")
+        if kind not in SENSOR_KINDS:
+            raise RobotError(f"{w}: kind must be one of {sorted(SENSOR_KINDS)}, got {kind!r}")
+        bus = str(s.get("bus", next(iter(buses))))
+        if bus not in buses:
+            raise RobotError(f"{w}: bus {bus!r} is not declared; buses: {sorted(buses)}")
+        node = _num(s, "node", w, integer=True)
+        if not 0 <= node <= PROTOCOL.node_mask:
+            raise RobotError(f"{w}: node {node} outside 0..{PROTOCOL.node_mask}")
+        if (bus, node) in seen_nodes:
+            raise RobotError(f"{w}: node {node} on bus {bus!r} used twice")
+        seen_nodes.add((bus, node))
+        if kind == "force":
+            points = _num(s, "points", w, FORCE_POINTS_MAX, integer=True)
+            if not 1 <= points <= FORCE_POINTS_MAX:
+                raise RobotError(f"{w}: points {points} outside 1..{FORCE_POINTS_MAX}")
+        else:
+            if "points" in s:
+                raise RobotError(f"{w}: points is for force sensors only, not kind {kind!r}")
+            points = 0
+        out.append(SensorSpec(sname, kind, node, bus, points))
+    return tuple(out)
 
 
 def load_robot(source: str | Path) -> RobotDescription:

@@ -9,6 +9,13 @@ the slave;
 (a = alpha, position scaling; b = beta, force scaling), virtual mass of both
 coordinates M_t = (a+b)/a J (3.12-3.15) and virtual friction mu_t = (a+b)/a mu.
 
+Friction.  ``friction_Nm_s_rad`` is a friction the host *emulates* on top of the measured
+forces; ``coulomb_Nm`` (per joint, joint side) is the Coulomb friction that is *in* the
+measured forces when the drives' reaction-force estimates have no friction model (the
+simulator's bilateral rig: 0.002 N.m x 33 = 0.066 N.m per joint).  Then stages 1 and 2 feel
+the real friction of the mechanism, as the seed's torque-controlled manipulators do, and
+stages 3 and 4 cancel c_t = (a+b)/a c (friction compensation, 3.20 plus a Coulomb term).
+
 Stages (Table 3.3) with the gains of Table 3.2 (force dimension, N.m/rad and N.m.s/rad,
 for M_t = 2 x 0.00535 kg m^2 at a = b = 1):
 
@@ -79,6 +86,7 @@ def stage_functions(
     beta: float = 1.0,
     inertia_kgm2: float = J_OUTPUT_KGM2,
     friction_Nm_s_rad: float = 0.0,
+    coulomb_Nm: float = 0.0,
     p: Table32 = TABLE_3_2,
 ) -> tuple[Function, Function]:
     """(common, differential) task functions of stage 1..4 (stage 5 is the position limit)."""
@@ -87,6 +95,7 @@ def stage_functions(
     t_x, t_f = bilateral_matrices(alpha, beta)
     m_t = virtual_mass_bilateral(inertia_kgm2, alpha, beta)
     mu_t = (alpha + beta) / alpha * friction_Nm_s_rad
+    c_t = (alpha + beta) / alpha * coulomb_Nm  # Coulomb friction in f_+ when both joints move together
     kw_c = dict(layer=Layer.WORKSPACE, force_row=t_f[0], mass=m_t, friction=mu_t, priority=3)
     kw_d = dict(layer=Layer.WORKSPACE, force_row=t_f[1], mass=m_t, friction=mu_t, priority=2)
     if stage == 1:
@@ -96,17 +105,19 @@ def stage_functions(
     if stage in (1, 2):
         common: Function = FreeMotion("common_free", t_x[0], **kw_c)
     elif stage in (3, 5):
-        common = FrictionCompensation("common_friction", t_x[0], virtual_friction=0.0, **kw_c)
+        common = FrictionCompensation("common_friction", t_x[0], virtual_friction=0.0, coulomb=c_t, **kw_c)
     else:
-        common = InertiaManipulation("common_inertia", t_x[0], force_gain=p.k_f, cutoff_rad_s=p.g_f_rad_s, virtual_friction=0.0, **kw_c)
+        common = InertiaManipulation("common_inertia", t_x[0], force_gain=p.k_f, cutoff_rad_s=p.g_f_rad_s, virtual_friction=0.0,
+                                     coulomb=c_t, **kw_c)
     return common, diff
 
 
 def bilateral_set(stage: int = 2, *, alpha: float = 1.0, beta: float = 1.0, inertia_kgm2: float = J_OUTPUT_KGM2,
-                  friction_Nm_s_rad: float = 0.0, p: Table32 = TABLE_3_2, blend_s: float = 0.01,
+                  friction_Nm_s_rad: float = 0.0, coulomb_Nm: float = 0.0, p: Table32 = TABLE_3_2, blend_s: float = 0.01,
                   position_limit: bool = True) -> FunctionSet:
     """The function set of a stage, with the stage-5 position limit on the common coordinate."""
-    common, diff = stage_functions(stage, alpha=alpha, beta=beta, inertia_kgm2=inertia_kgm2, friction_Nm_s_rad=friction_Nm_s_rad, p=p)
+    common, diff = stage_functions(stage, alpha=alpha, beta=beta, inertia_kgm2=inertia_kgm2, friction_Nm_s_rad=friction_Nm_s_rad,
+                                   coulomb_Nm=coulomb_Nm, p=p)
     funcs: list[Function] = [diff, common]
     if position_limit:
         t_x, t_f = bilateral_matrices(alpha, beta)
@@ -134,7 +145,7 @@ class BilateralController:
         """Switch to stage 1..4 (5 comes by itself at the position limit), with a smooth changeover."""
         if stage == 5:
             raise ValueError("stage 5 starts by itself when |x_+| exceeds x_max (Table 3.3); choose 1..4")
-        kw = {k: v for k, v in self._kw.items() if k in ("alpha", "beta", "inertia_kgm2", "friction_Nm_s_rad", "p")}
+        kw = {k: v for k, v in self._kw.items() if k in ("alpha", "beta", "inertia_kgm2", "friction_Nm_s_rad", "coulomb_Nm", "p")}
         common, diff = stage_functions(stage, **kw)
         old_c, old_d = self._names
         changes = {}

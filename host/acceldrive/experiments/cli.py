@@ -5,7 +5,10 @@
     acceldrive run conveying --breakdown robot4 --at-s 3.0              # 4.5.3: actuator breakdown by command
     acceldrive run grasp --grasp-at-s 12 --free-at-s 18                 # 4.5.4 task shifts
     acceldrive run parallel-link --step 2 --robot arms.toml
-    acceldrive run bilateral --stage 2 --sim                            # against the simulator's bilateral rig
+    acceldrive run bilateral --stage 3 --sim                            # Table 3.3 stage on the simulator (sim_bilateral script)
+    acceldrive run bilateral --stage 5 --sim --rate-hz 2000             # the push into the position limit, 2 kHz host
+    acceldrive run grasp --sim                                          # 4.5.4 on the twoarm rig (sim_grasp script)
+    acceldrive run bilateral --stage 2 --sim --cycles 3000              # the set alone against the bilateral rig's own operator
     acceldrive run conveying --sim --rig linear4_long --scenario velocity-limit   # 4.5.2 (T of 4.19) on the long rail
     acceldrive run conveying --sim --scenario breakdown                 # 4.5.3: robot 4 breaks down, robot 1 at its limit (4.20)
 
@@ -14,8 +17,11 @@ settings, first found wins: ``--bus NAME=INTERFACE:CHANNEL`` per robot bus, then
 ``--interface/--channel`` for every bus, then the environment (ACCELDRIVE_CAN_INTERFACE,
 ACCELDRIVE_CAN_CHANNEL), then python-can's own configuration file.  Start-up (discover,
 versions, parameters, enable) fails with a clear error before anything moves.  The
-report folder gets report.json (functions, T, events, loop statistics, drives) and
-trace.csv (joint states and references per cycle).
+report folder is the demo's (acceldrive.report): report.md (function set, T phases,
+events, loop statistics), summary.json (the same plus drives and merits), positions /
+forces / acceleration-reference / T-phase plots, trace.csv (joint states and references
+per cycle) and the bus log in logs/ (the simulator's recording, or every frame the host
+sent and received on each bus).
 """
 
 from __future__ import annotations
@@ -119,30 +125,41 @@ def _build(args):
                 pass  # a performance limit is active: shift once it is released
 
         hooks.append(shifts)
-        return fs, ROBOTS / "bilateral.toml", hooks
+        return fs, ROBOTS / "twoarm.toml", hooks
     return parallel_link.parallel_link_set(args.step), None, hooks
 
 
-SIM_RIGS = {"bilateral": "bilateral", "conveying": "linear4", "grasp": "bilateral"}
+SIM_RIGS = {"bilateral": "bilateral", "conveying": "linear4", "grasp": "twoarm"}
 
 
 def _run_sim(args, ctrl, robot, report: Path) -> int:
     from acceldrive.drive import DriveError
     from acceldrive.experiments.simrun import run_on_sim
     from acceldrive.functions import FunctionSetError
+    from acceldrive.report import Report
 
     rig = SIM_RIGS.get(args.experiment) if args.sim == "default" else args.sim
     if rig is None:
         print(f"acceldrive run: no simulator rig for {args.experiment}; name one with --sim RIG", file=sys.stderr)
         return 2
+    from acceldrive.sim.rig import RigError, load_rig
+
     try:
-        res = run_on_sim(rig, ctrl, robot, args.cycles, fault_policy=args.fault_policy, report=report)
-    except (DriveError, FunctionSetError, ValueError) as e:
+        load_rig(rig)  # checked before a report folder exists
+    except RigError as e:
         print(f"acceldrive run: {e}", file=sys.stderr)
-        return 1
-    rep = res.drive_interface.stats.report()
-    print(f"acceldrive run {args.experiment} on simulator rig {rig!r}: {rep['cycles']} cycles, late {rep['late']}, "
-          f"missing {rep['missing']}; report in {report}")
+        return 2
+    with Report(report, f"acceldrive run {args.experiment} on the simulator", rig=rig, rate_hz=robot.rate_hz,
+                cycles=args.cycles, experiment=args.experiment) as rep:
+        try:
+            res = run_on_sim(rig, ctrl, robot, args.cycles, fault_policy=args.fault_policy, report=rep)
+        except (DriveError, FunctionSetError, ValueError) as e:
+            print(f"acceldrive run: {e}", file=sys.stderr)
+            rep.finish("error", 1, str(e))
+            return 1
+    rep_ = res.drive_interface.stats.report()
+    print(f"acceldrive run {args.experiment} on simulator rig {rig!r}: {rep_['cycles']} cycles, late {rep_['late']}, "
+          f"missing {rep_['missing']}; report in {report}")
     return 0
 
 
@@ -152,6 +169,7 @@ def _run_scenario(args) -> int:
     from acceldrive.experiments import sim_scenarios as ss
     from acceldrive.functions import FunctionSetError
     from acceldrive.functions.matrices import SEED_T_4_19, SEED_T_4_20
+    from acceldrive.report import Report
     from acceldrive.sim.rig import RigError
 
     if not args.scenario:
@@ -168,32 +186,111 @@ def _run_scenario(args) -> int:
         print(f"acceldrive run conveying: --cycles {args.cycles} must be >= 1", file=sys.stderr)
         return 2
     rig = args.rig or (args.sim if args.sim != "default" else ss.DEFAULT_RIG)
-    report = Path(args.report or Path("reports") / f"conveying-{args.scenario}-{time.strftime('%Y%m%d-%H%M%S')}")
     try:
-        r = ss.run_scenario(args.scenario, rig_name=rig, robot_file=args.robot or ss.DEFAULT_ROBOT, report=report,
-                            n_cycles=args.cycles)
-    except (DriveError, FunctionSetError, RobotError, RigError, ValueError) as e:
+        ss.prepare_scenario(args.scenario, rig)  # names and travel checked before a report folder exists
+    except (RigError, ValueError) as e:
         print(f"acceldrive run conveying: {e}", file=sys.stderr)
         return 1
-    tl = r.scenario.tl
-    print(f"acceldrive run conveying --scenario {args.scenario} on simulator rig {rig!r}: {len(r.t)} cycles, missing {r.missing}, "
-          f"wall {r.wall_s:.1f} s; report in {report}")
-    end = min(tl.end_s, float(np.nanmax(r.t)) + 1e-9) if np.isfinite(r.t).any() else 0.0
-    on = r.vl1
-    t_on = float(r.t[np.argmax(on)]) if on.any() else None
-    pushed = "not reached" if r.scenario.pushed_at_s is None else f"from {r.scenario.pushed_at_s:.3f} s"
-    v1 = "-" if t_on is None else f"{r.v_true[(r.ts >= t_on) & (r.ts < end), 0].max():.4f} m/s (true)"
-    print(f"  run-up to {tl.runup_v_m_s} m/s, operator force {pushed}; VL1 active from "
-          f"{'never' if t_on is None else f'{t_on:.3f} s'}; robot 1 max after it {v1}")
-    if end > 1.1:  # the grasps have settled (ScenarioTimeline.runup_start_s)
-        g = r.grasp_host_min(1.0, end)
-        c = r.contact_true_min(1.0, end)
-        print(f"  grasp internal force min (10 ms means) load 1 {g[0]:.3f} N, load 2 {g[1]:.3f} N; true contact min {np.round(c, 3)} N")
-    final = r.T[-1]
-    seed = SEED_T_4_20 if args.scenario == "breakdown" else SEED_T_4_19
-    print(f"  final T rows {list(r.selected[-1])} = {final.astype(int).tolist()}, "
-          f"{'equals' if np.array_equal(final, seed) else 'differs from'} the seed's ({'4.20' if args.scenario == 'breakdown' else '4.19'})")
-    return 0 if np.array_equal(final, seed) else 1
+    report = Path(args.report or Path("reports") / f"conveying-{args.scenario}-{time.strftime('%Y%m%d-%H%M%S')}")
+    with Report(report, f"acceldrive run conveying --scenario {args.scenario} on the simulator", rig=rig, rate_hz=1000.0,
+                scenario=args.scenario) as rep:
+        try:
+            r = ss.run_scenario(args.scenario, rig_name=rig, robot_file=args.robot or ss.DEFAULT_ROBOT, report=rep,
+                                n_cycles=args.cycles)
+        except (DriveError, FunctionSetError, RobotError, RigError, ValueError) as e:
+            print(f"acceldrive run conveying: {e}", file=sys.stderr)
+            rep.finish("error", 1, str(e))
+            return 1
+        tl = r.scenario.tl
+        lines = [f"acceldrive run conveying --scenario {args.scenario} on simulator rig {rig!r}: {len(r.t)} cycles, "
+                 f"missing {r.missing}, wall {r.wall_s:.1f} s; report in {report}"]
+        end = min(tl.end_s, float(np.nanmax(r.t)) + 1e-9) if np.isfinite(r.t).any() else 0.0
+        on = r.vl1
+        t_on = float(r.t[np.argmax(on)]) if on.any() else None
+        pushed = "not reached" if r.scenario.pushed_at_s is None else f"from {r.scenario.pushed_at_s:.3f} s"
+        v1 = "-" if t_on is None else f"{r.v_true[(r.ts >= t_on) & (r.ts < end), 0].max():.4f} m/s (true)"
+        lines.append(f"  run-up to {tl.runup_v_m_s} m/s, operator force {pushed}; VL1 active from "
+                     f"{'never' if t_on is None else f'{t_on:.3f} s'}; robot 1 max after it {v1}")
+        if end > 1.1:  # the grasps have settled (ScenarioTimeline.runup_start_s)
+            g = r.grasp_host_min(1.0, end)
+            c = r.contact_true_min(1.0, end)
+            lines.append(f"  grasp internal force min (10 ms means) load 1 {g[0]:.3f} N, load 2 {g[1]:.3f} N; "
+                         f"true contact min {np.round(c, 3)} N")
+            rep.merit("grasp_internal_min_N", float(g.min()))
+            rep.merit("contact_true_min_N", float(c.min()))
+        final = r.T[-1]
+        seed = SEED_T_4_20 if args.scenario == "breakdown" else SEED_T_4_19
+        same = bool(np.array_equal(final, seed))
+        lines.append(f"  final T rows {list(r.selected[-1])} = {final.astype(int).tolist()}, "
+                     f"{'equals' if same else 'differs from'} the seed's ({'4.20' if args.scenario == 'breakdown' else '4.19'})")
+        rep.merit("final_T_equals_seed", same)
+        rep.section("Scenario")
+        rep.text("\n".join(f"    {ln.strip()}" for ln in lines))
+        rep.plot("velocity_true.png", r.ts, {f"robot {k + 1}": r.v_true[:, k] for k in range(4)}, "velocity [m/s]",
+                 "simulator truth; VL1 at 2.0 m/s (4.5.2)")
+        rep.plot("contact_true.png", r.ts, {f"contact {k + 1}": r.contact_true[:, k] for k in range(4)}, "normal force [N]",
+                 "robot-load contacts (grasp forces)")
+        rep.finish("ok" if same else "T differs", 0 if same else 1)
+    print("\n".join(lines))
+    return 0 if same else 1
+
+
+def _scripted_sim(args) -> bool:
+    """True when the run is one of the simulator's scripted seed experiments (sim_bilateral, sim_grasp)."""
+    if not args.sim or args.sim != "default" or args.robot or args.cycles is not None:
+        return False
+    if args.experiment == "bilateral":
+        return not args.switch and args.alpha == 1.0 and args.beta == 1.0 and args.friction == 0.0
+    return args.experiment == "grasp"
+
+
+def _run_scripted_sim(args) -> int:
+    """`run bilateral --sim [--stage N]` (Table 3.3, sim_bilateral) or `run grasp --sim` (4.5.4, sim_grasp)."""
+    from acceldrive.drive import DriveError
+    from acceldrive.functions import FunctionSetError
+    from acceldrive.report import Report
+
+    rate = float(args.rate_hz or 1000.0)
+    if not 500.0 <= rate <= 10000.0:
+        print(f"acceldrive run: --rate-hz {rate:g} outside 500..10000 for the simulator", file=sys.stderr)
+        return 2
+    name = f"bilateral-stage{args.stage}" if args.experiment == "bilateral" else "grasp"
+    report = Path(args.report or Path("reports") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    with Report(report, f"acceldrive run {args.experiment} on the simulator ({name}, {rate:g} Hz host)",
+                rate_hz=rate, experiment=args.experiment) as rep:
+        try:
+            if args.experiment == "bilateral":
+                from acceldrive.experiments import sim_bilateral as sb
+
+                rep.meta["rig"] = "bilateral"
+                r = sb.run_stage(args.stage, 1.0 / rate, report=rep)
+                rep.section(f"Stage {args.stage} of Table 3.3")
+                rep.text(sb.__doc__.split("\n\n")[1])
+                out = sb.table([r])
+                rep.text(out)
+                rep.data["stage_result"] = r.row()
+            else:
+                from acceldrive.experiments import sim_grasp as sg
+
+                rep.meta["rig"] = sg.RIG
+                g = sg.run_grasp(period_s=1.0 / rate, report=rep)
+                fig = g.figures()
+                rep.section("Two-arm grasp task shift (4.5.4)")
+                rep.table("Figures", ["figure", "value"], [[k, v] for k, v in fig.items()], key="grasp")
+                rep.table("Configurations (bus time)", ["functions", "from [s]", "to [s]", "T"],
+                          [[" + ".join(p[0]), p[1], p[2], str(p[3])] for p in g.phases()], key="grasp_phases")
+                rep.plot("contact_true.png", g.ts, {"arm 1 - load": g.contact_true_N[:, 0], "arm 2 - load": g.contact_true_N[:, 1]},
+                         "normal force [N]", "grasp force (simulator truth)")
+                for k in ("contact_min_N", "internal_moving_std_Nm"):
+                    rep.merit(k, fig[k])
+                out = "\n".join(f"  {k}: {v:.4g}" for k, v in fig.items()) + "\n" + "\n".join(
+                    f"  {' + '.join(p[0])}: {p[1]:.3f}..{p[2]:.3f} s, T = {p[3]}" for p in g.phases())
+        except (DriveError, FunctionSetError, ValueError) as e:
+            print(f"acceldrive run: {e}", file=sys.stderr)
+            rep.finish("error", 1, str(e))
+            return 1
+    print(f"acceldrive run {args.experiment} on the simulator ({name}, {rate:g} Hz host); report in {report}\n{out}")
+    return 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -203,6 +300,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.experiment == "conveying" and (args.scenario or args.rig):
         return _run_scenario(args)
+    if _scripted_sim(args):
+        return _run_scripted_sim(args)
+    if args.experiment == "bilateral" and args.stage == 5:
+        print("acceldrive run bilateral: stage 5 starts by itself at the position limit; --stage 5 is the simulator's "
+              "scripted push into the limit (--sim without --switch/--cycles/--robot)", file=sys.stderr)
+        return 2
     if args.cycles is None:
         args.cycles = 5000
     fs, robot_file, hooks = _build(args)
@@ -227,28 +330,34 @@ def cmd_run(args: argparse.Namespace) -> int:
     report = Path(args.report or Path("reports") / f"{args.experiment}-{time.strftime('%Y%m%d-%H%M%S')}")
     if args.sim:
         return _run_sim(args, ctrl, robot, report)
+    from acceldrive.report import Report
+
     buses = _open_buses(robot, args)
-    di = DriveInterface(buses, robot, fault_policy=args.fault_policy, missing_limit=args.missing_limit)
-    rc = 0
+    rep = Report(report, f"acceldrive run {args.experiment} on a CAN bus", robot=robot.name, rate_hz=robot.rate_hz,
+                 cycles=args.cycles, experiment=args.experiment)
+    di = DriveInterface({name: rep.tap(b, f"{name}.blf") for name, b in buses.items()}, robot, fault_policy=args.fault_policy,
+                        missing_limit=args.missing_limit)
+    rc, err = 0, None
     try:
         di.start(discover_timeout_s=args.discover_timeout_s)
         di.run(ctrl, args.cycles)
     except (DriveError, FunctionSetError) as e:
         print(f"acceldrive run: {e}", file=sys.stderr)
-        rc = 1
+        rc, err = 1, str(e)
     except KeyboardInterrupt:
-        rc = 130
+        rc, err = 130, "interrupted"
     finally:
         try:
             di.disable(quiet=True)
         except Exception:  # noqa: BLE001 - the bus may be gone; the error above is what matters
             pass
-        ctrl.write_report(report, di, {"experiment": args.experiment, "exit_code": rc})
+        ctrl.fill_report(rep, di)
+        rep.finish("ok" if rc == 0 else "error", rc, err)
         for b in buses.values():
             b.shutdown()
-    rep = di.stats.report()
-    print(f"acceldrive run {args.experiment}: {rep['cycles']} cycles, late {rep['late']}, missing {rep['missing']}, "
-          f"overruns {rep['overruns']}, mean cycle {rep['cycle_time_mean_us']:.0f} us; report in {report}")
+    st = di.stats.report()
+    print(f"acceldrive run {args.experiment}: {st['cycles']} cycles, late {st['late']}, missing {st['missing']}, "
+          f"overruns {st['overruns']}, mean cycle {st['cycle_time_mean_us']:.0f} us; report in {report}")
     return rc
 
 
@@ -274,7 +383,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     common.add_argument("--rate-hz", type=float, help="host rate, overrides the robot description's rate_hz")
     common.add_argument("--missing-limit", type=int, default=3, help="cycles in a row without feedback before a drive counts as faulty")
     b = ex.add_parser("bilateral", parents=[common], help="chapter 3: stages 1-5 of Table 3.3")
-    b.add_argument("--stage", type=int, choices=(1, 2, 3, 4), default=2, help="stage of Table 3.3 (5 comes at the position limit)")
+    b.add_argument("--stage", type=int, choices=(1, 2, 3, 4, 5), default=2,
+                   help="stage of Table 3.3 (on drives 1-4: 5 comes at the position limit; --sim 5: the scripted push into it)")
     b.add_argument("--switch", help="stage switches during the run, e.g. 2.0:3,4.0:4 (t_s:stage)")
     b.add_argument("--alpha", type=float, default=1.0, help="position scaling (3.5)")
     b.add_argument("--beta", type=float, default=1.0, help="force scaling (3.5)")

@@ -3,7 +3,8 @@
     ctrl = FunctionSetController(fs, breakdown_on_fault=True)
     di = DriveInterface(buses, robot, fault_policy="report")
     di.start(); di.run(ctrl, n)
-    ctrl.write_report(folder, di)           # report.json + trace.csv
+    with Report(folder, "title") as rep:
+        ctrl.fill_report(rep, di)           # trace.csv, tables, plots, summary.json (acceldrive.report)
 
 Each cycle: JointStates (joint side) -> FunctionSet.step(pos, vel, tau_ext = -tau_reac, t, dt, tau_dis)
 -> acceleration references.  Fault handling (4.3.4, 4.6.5): with ``breakdown_on_fault``, a
@@ -15,13 +16,12 @@ a joint without a torque-limit function cannot be handled that way and raises.
 from __future__ import annotations
 
 import csv
-import json
-from pathlib import Path
 
 import numpy as np
 
 from acceldrive.drive import JointStates
 from acceldrive.functions import FunctionSet, FunctionSetError
+from acceldrive.report import Report
 
 __all__ = ["FunctionSetController"]
 
@@ -33,6 +33,7 @@ class FunctionSetController:
         self.hooks = list(hooks or [])  # callables hook(st, controller) run before the step (task shifts, stage switches)
         self.broken: set[int] = set()
         self.trace_rows: list[list[float]] = [] if trace else None  # type: ignore[assignment]
+        self.phase_log: list[tuple[float, tuple[str, ...], list]] = []  # (host time, selected functions, T) at each change
 
     def __call__(self, st: JointStates) -> np.ndarray:
         if self.breakdown_on_fault:
@@ -47,35 +48,64 @@ class FunctionSetController:
             h(st, self)
         f_ext = st.tau_ext_Nm  # external torque on the joints (-tau_reac), the f of the function coordinates
         a = self.fs.step(st.pos_rad, st.vel_rad_s, f_ext, st.t_s, st.dt_s, st.tau_dis_Nm)
+        self._log_phase(st.t_s)
         if self.trace_rows is not None:
             self.trace_rows.append([st.cycle, st.t_s, *st.pos_rad, *st.vel_rad_s, *f_ext, *a])
         return a
 
-    def write_report(self, folder: str | Path, di=None, extra: dict | None = None) -> Path:
-        out = Path(folder)
-        out.mkdir(parents=True, exist_ok=True)
+    def _log_phase(self, t_s: float) -> None:
+        sel = tuple(self.fs.selected)
+        if not self.phase_log or self.phase_log[-1][1] != sel:
+            self.phase_log.append((t_s, sel, self.fs.T.tolist()))
+
+    def fill_report(self, rep: Report, di=None, extra: dict | None = None, joint_names: list[str] | None = None) -> Report:
+        """Put the run into a report folder (acceldrive.report): trace.csv, tables, plots, summary data.
+
+        ``joint_names``: the columns' joint names (default: the DriveInterface's robot, else j0, j1, ...)."""
         n = self.fs.n
-        names = [j.name for j in di.robot.joints] if di is not None else [f"j{k}" for k in range(n)]
-        if self.trace_rows is not None:
-            with open(out / "trace.csv", "w", newline="") as fh:
+        if joint_names is not None:
+            names = list(joint_names)
+        else:
+            names = [j.name for j in di.robot.joints] if di is not None else [f"j{k}" for k in range(n)]
+        rep.section("Function set")
+        rep.table("Functions (final activity)", ["name", "type", "priority", "layer", "activity"],
+                  [[d["name"], d["type"], d["priority"], d["layer"], d["activity"]] for d in (f.describe() for f in self.fs.functions)],
+                  key="functions")
+        rep.table("Configurations (T phases)", ["from host t [s]", "functions by priority", "T rows"],
+                  [[t, ", ".join(sel), str(T)] for t, sel, T in self.phase_log], key="phases")
+        ev = self.fs.stats.events
+        if ev:
+            rep.table("Events", list(vars(ev[0])), [list(vars(e).values()) for e in ev], key="events")
+        rep.merit("reconfigurations", self.fs.stats.reconfigurations)
+        rep.merit("max_changeover_step_rad_s2", self.fs.stats.max_changeover_step)
+        rep.data.update({"functions": [f.describe() for f in self.fs.functions], "events": [vars(e) for e in ev],
+                         "selected": self.fs.selected, "T": self.fs.T.tolist(), "blocked_limits": self.fs.stats.blocked_limits,
+                         "broken_joints": sorted(set(self.broken) | set(self.fs.broken_joints))})
+        if di is not None:
+            loop = di.stats.report()
+            rep.section("Host loop")
+            rep.table("Loop statistics", ["cycles", "late", "missing", "overruns", "mean cycle [us]"],
+                      [[loop["cycles"], loop["late"], loop["missing"], loop["overruns"], loop["cycle_time_mean_us"]]], key="loop")
+            for k in ("cycles", "late", "missing", "overruns"):
+                rep.merit(k, loop[k])
+            rep.data.update({"loop": loop, "drives": [vars(x) for x in di.info]})
+        if extra:
+            rep.data.update(extra)
+        if self.trace_rows:
+            tr = np.array(self.trace_rows)
+            with open(rep.path("trace.csv"), "w", newline="") as fh:
                 w = csv.writer(fh)
                 w.writerow(["cycle", "t_s"] + [f"{j}_pos_rad" for j in names] + [f"{j}_vel_rad_s" for j in names]
                            + [f"{j}_tau_ext_Nm" for j in names] + [f"{j}_acc_ref_rad_s2" for j in names])
                 w.writerows(self.trace_rows)
-        rep = {
-            "functions": [f.describe() for f in self.fs.functions],
-            "selected": self.fs.selected,
-            "T": self.fs.T.tolist(),
-            "reconfigurations": self.fs.stats.reconfigurations,
-            "max_changeover_step": self.fs.stats.max_changeover_step,
-            "blocked_limits": self.fs.stats.blocked_limits,
-            "events": [vars(e) for e in self.fs.stats.events],
-            "broken_joints": sorted(set(self.broken) | set(self.fs.broken_joints)),
-        }
-        if di is not None:
-            rep["loop"] = di.stats.report()
-            rep["drives"] = [vars(x) for x in di.info]
-        if extra:
-            rep.update(extra)
-        (out / "report.json").write_text(json.dumps(rep, indent=2, default=str))
-        return out
+            t = tr[:, 1]
+            cols = {"position [rad or m]": (2, "positions.png"), "external force [N.m or N]": (2 + 2 * n, "forces.png"),
+                    "acceleration reference [rad/s^2 or m/s^2]": (2 + 3 * n, "acc_refs.png")}
+            for ylabel, (c0, fname) in cols.items():
+                rep.plot(fname, t, {j: tr[:, c0 + k] for k, j in enumerate(names)}, ylabel, f"per joint, {rep.title}")
+            if self.phase_log:
+                starts = np.array([p[0] for p in self.phase_log])
+                idx = np.searchsorted(starts, t, side="right") - 1
+                rep.plot("phases.png", t, {"configuration (row of the phases table)": np.maximum(idx, 0).astype(float)},
+                         "configuration", "T phases")
+        return rep

@@ -61,7 +61,8 @@ from acceldrive.functions import FunctionSet, FunctionSetError, InertiaManipulat
 from .decentralized import TABLE_4_2, Table42, conveying_set
 from .runner import FunctionSetController
 
-__all__ = ["SCENARIOS", "ScenarioTimeline", "ConveyingScenario", "ScenarioController", "ScenarioResult", "run_scenario",
+__all__ = ["SCENARIOS", "ScenarioTimeline", "ConveyingScenario", "ScenarioController", "ScenarioResult", "prepare_scenario",
+           "run_scenario",
            "DEFAULT_RIG", "DEFAULT_ROBOT"]
 
 SCENARIOS = ("velocity-limit", "breakdown")
@@ -281,16 +282,8 @@ class ScenarioResult:
         return bad
 
 
-def run_scenario(name: str, *, rig_name: str = DEFAULT_RIG, robot_file: Path | str = DEFAULT_ROBOT,
-                 timeline: ScenarioTimeline | None = None, report: Path | None = None,
-                 n_cycles: int | None = None) -> ScenarioResult:
-    """Run one of SCENARIOS on the simulator (acceldrive.experiments.simrun) and collect host log and truth."""
-    import time
-
-    from acceldrive.drive import load_robot
-
-    from .simrun import run_on_sim
-
+def prepare_scenario(name: str, rig_name: str = DEFAULT_RIG, timeline: ScenarioTimeline | None = None):
+    """(ConveyingScenario, rig with the operator force) after the checks a run needs (names, travel); raises ValueError."""
     sc = ConveyingScenario(name, timeline)
     rig = sc.rig(rig_name)
     lo = min(j_lo for j_lo, _ in _travel_limits(rig))
@@ -300,6 +293,22 @@ def run_scenario(name: str, *, rig_name: str = DEFAULT_RIG, robot_file: Path | s
     if need > room:
         raise ValueError(f"rig {rig.name!r}: {room:g} m of travel in the run's direction, scenario {name!r} needs "
                          f"{need:.1f} m (use the linear4_long rig)")
+    return sc, rig
+
+
+def run_scenario(name: str, *, rig_name: str = DEFAULT_RIG, robot_file: Path | str = DEFAULT_ROBOT,
+                 timeline: ScenarioTimeline | None = None, report=None,
+                 n_cycles: int | None = None) -> ScenarioResult:
+    """Run one of SCENARIOS on the simulator (acceldrive.experiments.simrun) and collect host log and truth.
+
+    ``report``: a folder or an acceldrive.report Report, handed to ``run_on_sim``."""
+    import time
+
+    from acceldrive.drive import load_robot
+
+    from .simrun import run_on_sim
+
+    sc, rig = prepare_scenario(name, rig_name, timeline)
     ctrl = sc.controller()
     w = time.perf_counter()
     res = run_on_sim(rig, ctrl, load_robot(robot_file), n_cycles or sc.n_cycles, faults=sc.faults(), report=report)

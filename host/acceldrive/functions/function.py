@@ -29,7 +29,8 @@ object's mass and friction.  Controllers (numbers are the seed's):
   m x'' + D x' + K x = s/(s+g) (f - mu x').  Discrete: d_hat[k] = d_hat[k-1] + (1 - exp(-g dt)) (d[k] - d_hat[k-1]).
 * FreeMotion ("none" in Table 3.3): tau = 0, the nominal passive object with the
   mechanism's friction mu_n (what a torque-controlled joint without a function does).
-* FrictionCompensation (3.20): tau = (mu_n - mu_v) x'  ->  m x'' + mu_v x' = f.
+* FrictionCompensation (3.20): tau = (mu_n - mu_v) x'  ->  m x'' + mu_v x' = f; optionally
+  + c tanh(x'/v_eps), the Coulomb friction the measured f carries (see the class).
 * InertiaManipulation (3.21, 3.22, 4.11, 4.12): tau = K_f f_hat, f_hat = g_f/(s+g_f) f
   (ETOB / RFOB in the function coordinate), combined with friction compensation mu_v
   as the seed asks for functions sharing a coordinate (3.4): m/(1+K_f) x'' + mu_v x' = f.
@@ -270,17 +271,42 @@ class FreeMotion(Function):
         return self.emulate(0.0, s)
 
 
+def _coulomb_estimate(coulomb: float, v: float, v_eps: float) -> float:
+    """c tanh(v / v_eps): the Coulomb friction a moving coordinate carries in its measured force f."""
+    return coulomb * math.tanh(v / v_eps) if coulomb else 0.0
+
+
+def _check_coulomb(name: str, coulomb: float, v_eps: float) -> None:
+    if not (coulomb >= 0.0 and math.isfinite(coulomb)):
+        raise ValueError(f"function {name!r}: coulomb must be a finite force >= 0, got {coulomb}")
+    if not v_eps > 0.0:
+        raise ValueError(f"function {name!r}: coulomb_v_eps must be > 0, got {v_eps}")
+
+
 class FrictionCompensation(Function):
-    """(3.20): tau = (mu_n - mu_v) x'; `friction` is mu_n, `virtual_friction` is mu_v."""
+    """(3.20): tau = (mu_n - mu_v) x' + c tanh(x'/v_eps); `friction` is mu_n, `virtual_friction` mu_v.
+
+    ``coulomb`` (N or N.m, default 0) is the Coulomb friction that is *in the measured force f*:
+    a drive whose reaction-force estimate has no friction model reports its joint's friction
+    as external force, so a free coordinate feels the mechanism's real friction (the seed's
+    torque-controlled manipulators) and this function cancels it with the model
+    c tanh(x'/v_eps).  The seed's 3.20 has the viscous term only and notes that "static
+    friction remains, however, in practice"; the Coulomb term is that remainder's model.
+    """
 
     type_name = "friction_compensation"
 
-    def __init__(self, name, row, *, virtual_friction: float = 0.0, **kw) -> None:
+    def __init__(self, name, row, *, virtual_friction: float = 0.0, coulomb: float = 0.0, coulomb_v_eps: float = 0.02,
+                 **kw) -> None:
         super().__init__(name, row, **kw)
+        _check_coulomb(name, coulomb, coulomb_v_eps)
         self.virtual_friction = float(virtual_friction)
+        self.coulomb = float(coulomb)
+        self.coulomb_v_eps = float(coulomb_v_eps)
 
     def accel(self, s: CoordState) -> float:
-        return self.emulate((self.friction - self.virtual_friction) * s.v, s)
+        tau = (self.friction - self.virtual_friction) * s.v + _coulomb_estimate(self.coulomb, s.v, self.coulomb_v_eps)
+        return self.emulate(tau, s)
 
 
 class InertiaManipulation(Function):
@@ -288,8 +314,14 @@ class InertiaManipulation(Function):
 
     type_name = "inertia_manipulation"
 
-    def __init__(self, name, row, *, force_gain: float, cutoff_rad_s: float | None = None, virtual_friction: float | None = None, **kw) -> None:
+    def __init__(self, name, row, *, force_gain: float, cutoff_rad_s: float | None = None, virtual_friction: float | None = None,
+                 coulomb: float = 0.0, coulomb_v_eps: float = 0.02, **kw) -> None:
         super().__init__(name, row, **kw)
+        _check_coulomb(name, coulomb, coulomb_v_eps)
+        if coulomb and virtual_friction is None:
+            raise ValueError(f"function {name!r}: coulomb compensation is part of the combined design; give virtual_friction too")
+        self.coulomb = float(coulomb)
+        self.coulomb_v_eps = float(coulomb_v_eps)
         if force_gain <= -1.0:
             raise ValueError(f"function {name!r}: force_gain must be > -1 (virtual mass m/(1+K_f) > 0), got {force_gain}")
         self.force_gain = float(force_gain)
@@ -311,6 +343,8 @@ class InertiaManipulation(Function):
         if self.virtual_friction is not None:
             # combined design (3.4): m/(1+K_f) x'' + mu_v x' = f
             tau += (self.friction - (1.0 + self.force_gain) * self.virtual_friction) * s.v
+            # f_hat carries -c sgn(x') (see FrictionCompensation); K_f amplifies it, so cancel (1 + K_f) c
+            tau += (1.0 + self.force_gain) * _coulomb_estimate(self.coulomb, s.v, self.coulomb_v_eps)
         return self.emulate(tau, s)
 
     def virtual_mass(self) -> float:

@@ -18,6 +18,7 @@ import numpy as np
 from pathlib import Path
 
 from acceldrive.gait.errors import GaitError, InvalidParameter
+from acceldrive.gait.slopewalk import register_slope
 
 
 def _limits(args: argparse.Namespace) -> int:
@@ -74,6 +75,7 @@ def _shove(args: argparse.Namespace) -> int:
 
 def _walk(args: argparse.Namespace) -> int:
     import json
+    from dataclasses import replace
 
     from acceldrive.gait.simwalk import SimWalkOptions, run_sim_walk
     from acceldrive.gait.walker import WalkParams
@@ -85,16 +87,36 @@ def _walk(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise InvalidParameter(f"--steps must be >= 1, got {args.steps}")
     params = WalkParams(t_single_s=args.t_single_s, t_double_s=args.t_double_s, stride_m=args.stride_m,
-                        swing_height_m=args.swing_height_m, h_g_m=args.cog_height_m, vsp_depth_m=args.vsp_depth_m)
-    opt = SimWalkOptions(n_steps=args.steps, params=params, t_stand_s=args.stand_s)
+                        swing_height_m=args.swing_height_m, h_g_m=args.cog_height_m, vsp_depth_m=args.vsp_depth_m,
+                        swing_overlap_s=args.swing_overlap_s)
+    opt = SimWalkOptions(n_steps=args.steps, params=params, t_stand_s=args.stand_s, log_path=args.log,
+                         video_path=args.video, obstacle_announce_s=args.obstacle_at_s,
+                         obstacle_height_m=args.obstacle_height_m)
+    if args.push is not None:
+        opt = replace(opt, impulses=((args.push[0], (args.push[1], 0.0, 0.0)),))
+    if args.replan_xi_m is not None:
+        if not args.replan_xi_m > 0.0:
+            raise InvalidParameter(f"--replan-xi-m must be > 0 m, got {args.replan_xi_m}")
+        opt = replace(opt, shove_replan_xi_m=args.replan_xi_m)
     r = run_sim_walk(opt)
-    print(f"biped3d over the emulated CAN-FD bus, {args.steps} steps planned, stride {args.stride_m} m, "
+    plan = (f"{args.steps} steps planned" if r.obstacle_plan is None
+            else f"obstacle announced at {args.obstacle_at_s} s: {r.obstacle_plan.messages[-1]}")
+    print(f"biped3d over the emulated CAN-FD bus, {plan}, stride {args.stride_m} m, "
           f"T_single {args.t_single_s} s, T_double {args.t_double_s} s")
     print(r.table())
     if args.json is not None:
-        d = {k: v for k, v in r.__dict__.items() if k not in ("log", "summary")}
+        d = {k: v for k, v in r.__dict__.items() if k not in ("log", "summary", "obstacle_plan")}
+        d["messages"] = list(r.messages)
+        if r.obstacle_plan is not None:
+            d["obstacle_mode"], d["obstacle_messages"] = r.obstacle_plan.mode, r.obstacle_plan.messages
         args.json.write_text(json.dumps(d, indent=2, default=float) + "\n")
     return 1 if r.fell else 0
+
+
+def _sim_walk_params():
+    from acceldrive.gait.simwalk import SimWalkOptions
+
+    return SimWalkOptions().params
 
 
 def _run(func):
@@ -142,11 +164,25 @@ def register(subparsers) -> None:
     w.add_argument("--sim", action="store_true", help="run on acceldrive.sim's biped3d rig (required)")
     w.add_argument("--steps", type=int, default=20, help="steps to walk after standing [count]")
     w.add_argument("--stand-s", type=float, default=2.0, help="standing time before the COG shift [s]")
-    w.add_argument("--stride-m", type=float, default=0.08, help="stride [m]")
-    w.add_argument("--t-single-s", type=float, default=0.8, help="single support time [s]")
-    w.add_argument("--t-double-s", type=float, default=0.4, help="double support time [s]")
-    w.add_argument("--swing-height-m", type=float, default=0.04, help="swing height [m]")
-    w.add_argument("--cog-height-m", type=float, default=0.53, help="COG height h_g while walking [m]")
-    w.add_argument("--vsp-depth-m", type=float, default=0.27, help="virtual supporting point depth d [m] (2.3)")
+    d = _sim_walk_params()  # the defaults are SimWalkOptions' (measured on the rig)
+    w.add_argument("--stride-m", type=float, default=d.stride_m, help="stride [m]")
+    w.add_argument("--t-single-s", type=float, default=d.t_single_s, help="single support time [s]")
+    w.add_argument("--t-double-s", type=float, default=d.t_double_s, help="double support time [s]")
+    w.add_argument("--swing-overlap-s", type=float, default=d.swing_overlap_s,
+                   help="swing lifts off this long before the single support and lands this long after it [s]")
+    w.add_argument("--swing-height-m", type=float, default=d.swing_height_m, help="swing height [m]")
+    w.add_argument("--cog-height-m", type=float, default=d.h_g_m, help="COG height h_g while walking [m]")
+    w.add_argument("--vsp-depth-m", type=float, default=d.vsp_depth_m, help="virtual supporting point depth d [m] (2.3)")
+    w.add_argument("--push", type=float, nargs=2, metavar=("T_S", "IMPULSE_NS"), default=None,
+                   help="lateral push on the trunk at T_S [s] of IMPULSE_NS [N s] (+ toward the right)")
+    w.add_argument("--replan-xi-m", type=float, default=None,
+                   help="stepping-point modification (2.4.1): replan when the lateral divergent component is off "
+                        "by more than this [m] (default: off)")
+    w.add_argument("--obstacle-at-s", type=float, default=None,
+                   help="announce the rig's obstacle (Table 2.3 spanner, 0.85 m ahead) at this time [s]")
+    w.add_argument("--obstacle-height-m", type=float, default=None, help="make the obstacle this tall [m]")
     w.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
+    w.add_argument("--log", type=Path, default=None, help="write the bus log (.blf or .log) to this file")
+    w.add_argument("--video", type=Path, default=None, help="write an .mp4 of the run to this file")
     w.set_defaults(func=_run(_walk))
+    register_slope(sub)

@@ -17,6 +17,7 @@ support).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -46,15 +47,18 @@ class GaitLoop:
         self.stance_R = np.eye(3)
         self.stance_p_m = s.stance_sole_m.copy()
         self.replan_pending = False
+        #: the COG (x, y) position and velocity to replan from instead of the measured ones (set with
+        #: replan_pending, used once)
+        self.replan_state: tuple[np.ndarray, np.ndarray] | None = None
         self.replans: list[tuple[float, int]] = []  # (time, cycle) of each replanning (2.4.1)
 
-    def observe_zmp(self, zmp_m: np.ndarray) -> bool:
+    def observe_zmp(self, zmp_m: np.ndarray, margin_m: float = 0.0) -> bool:
         """Replanning trigger of 2.4.1: when the measured ZMP (x, y, world) leaves the stance
         sole, the next :meth:`cycle` replans from the *measured* COG state
         (:meth:`VspWalker.replan_at`: the trajectory becomes passive to the disturbance) and the
         footholds after the one in swing are replanned.  Returns True if a replan is pending."""
         p = self.ctl.model.params
-        half = np.array([p.sole_width_m / 2.0, p.sole_length_m / 2.0])
+        half = np.array([p.sole_width_m / 2.0, p.sole_length_m / 2.0]) - margin_m  # the stable area
         c = self.stance_p_m[:2]
         if not zmp_in_area(np.asarray(zmp_m, dtype=float), c - half, c + half):
             self.replan_pending = True
@@ -69,13 +73,33 @@ class GaitLoop:
         xd = np.concatenate([s.task.cog_v_m_s, [0.0, 0.0], s.task.swing_v_m_s, [0.0, 0.0]])
         return q, np.linalg.solve(J, xd)
 
+    def observe_trunk_attitude(self, q: np.ndarray, trunk_R_noyaw: np.ndarray) -> np.ndarray:
+        """Take the stance sole's attitude from a measured trunk attitude instead of assuming the
+        sole stays as it landed: with R_p the pelvis attitude the joints give for the current sole
+        attitude R_s, and R_m the measured one (roll and pitch from the IMU, yaw kept from the
+        kinematics, which the IMU does not give), the sole is at R_m R_p^T R_s.  A sole rolling
+        on its edge then shows in the COG, trunk and swing-sole estimates the tasks close on.
+        ``trunk_R_noyaw``: Ry(pitch) Rx(roll) in this model's axes (x lateral, y travel, z up)
+        with the yaw left out.  Returns the new stance-sole attitude."""
+        Rps = self.ctl.model.fk(q, self.stance).pelvis_R  # pelvis attitude with the sole flat: R_p = R_s Rps
+        Rp = self.stance_R @ Rps
+        yaw = math.atan2(-Rp[0, 1], Rp[1, 1])  # heading of the pelvis's travel axis (y) about z
+        cz, sz = math.cos(yaw), math.sin(yaw)
+        Rm = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]]) @ np.asarray(trunk_R_noyaw, dtype=float)
+        # R_m R_p^T R_s = R_m Rps^T: written without the old R_s, so rounding cannot compound cycle to cycle
+        self.stance_R = Rm @ Rps.T
+        return self.stance_R
+
     def cycle(self, t_s: float, q: np.ndarray, qd: np.ndarray):
         """One control cycle at time t from the measured joint state."""
         s = self.walker.sample(t_s)
         if self.replan_pending:  # the COG state measured through the joints, stance sole fixed
             fk, _, xd = self.ctl.task_state(q, qd, self.stance, self.stance_R, self.stance_p_m)
-            c = self.walker.replan_at(t_s, fk.cog_m[:2], xd[:2])
-            self.replans.append((t_s, c))
+            cog_xy, v_xy = (fk.cog_m[:2], xd[:2]) if self.replan_state is None else self.replan_state
+            self.replan_state = None
+            c = self.walker.replan_at(t_s, cog_xy, v_xy)
+            if c >= 0:  # (a walker may decline, e.g. before it walks at full speed)
+                self.replans.append((t_s, c))
             self.replan_pending = False
             s = self.walker.sample(t_s)
         if s.stance != self.stance:  # support changeover: the new stance sole stays where it is
@@ -181,15 +205,18 @@ def support_polygon(sole_centres_m: list[np.ndarray], length_m: float, width_m: 
     return _hull(np.array(corners))
 
 
+def polygon_margin_m(pt: np.ndarray, poly: np.ndarray) -> float:
+    """Signed distance from pt to the nearest edge line of the counter-clockwise convex polygon
+    (> 0 inside, < 0 outside; the smallest over the edges)."""
+    a = np.asarray(poly, dtype=float)
+    e = np.roll(a, -1, axis=0) - a
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.hypot(e[:, 0], e[:, 1])[:, None]  # inward normals for CCW
+    return float(np.min(np.einsum("ij,ij->i", np.asarray(pt, dtype=float)[None, :] - a, n)))
+
+
 def inside_convex(pt: np.ndarray, poly: np.ndarray, margin_m: float = 0.0) -> bool:
     """True if pt is inside the counter-clockwise polygon by at least ``margin_m``."""
-    for i in range(len(poly)):
-        a, b = poly[i], poly[(i + 1) % len(poly)]
-        e = b - a
-        n = np.array([-e[1], e[0]]) / np.hypot(*e)  # inward normal for CCW
-        if np.dot(pt - a, n) < margin_m:
-            return False
-    return True
+    return polygon_margin_m(pt, poly) >= margin_m
 
 
 def zmp_inside_fraction(log: ClosedLoopLog, model: BipedModel, single_support_only: bool = True) -> float:

@@ -17,7 +17,9 @@ positive uphill (the sign of Table 2.7).
 Phases (2.6.3, event driven): SINGLE (the swing foot searches for the ground) -> CONTACT
 when the force heaving or pitching mode of the swing foot exceeds its threshold -> DOUBLE
 when the force pitching mode has returned to (near) zero, the toe having landed; the
-position modes are extracted then -> SINGLE when the hip has reached its endpoint.
+position modes are extracted then (or, with ``contact_timeout_s`` set, after that long in CONTACT:
+the fallback of plain position control, whose F_p need not return to zero) -> SINGLE when the hip has
+reached its endpoint.  On the simulator: acceldrive.gait.slopewalk.
 
 Compliance on the pitching mode (contact phase):
 
@@ -100,6 +102,10 @@ class EventPhaseMachine:
     contact_heave_N: float = 10.0
     contact_pitch_N: float = 10.0
     pitch_zero_N: float = 3.0
+    #: CONTACT -> DOUBLE after this long in CONTACT even if F_p has not returned to zero (None: never).
+    #: Plain position control (no compliance on the pitching mode) keeps the toe pressed into a slope it
+    #: does not know, so F_p need not return to zero; the walk then goes on on a timeout, reported.
+    contact_timeout_s: float | None = None
     phase: Phase = Phase.SINGLE
     events: list[PhaseEvent] = field(default_factory=list)
     position_modes: tuple[float, float] | None = None  # (P_h, P_p) extracted on entering DOUBLE
@@ -114,6 +120,12 @@ class EventPhaseMachine:
             ph, pp = modes_2(z_toe_m, z_heel_m)
             self.position_modes = (float(ph), float(pp))
             self._go(t_s, Phase.DOUBLE, f"F_p={float(fp):.2f} N back to zero; P_h={float(ph):.4f} m, P_p={float(pp):.4f} m")
+        elif (self.phase is Phase.CONTACT and self.contact_timeout_s is not None and self.events
+              and t_s - self.events[-1].t_s >= self.contact_timeout_s):
+            ph, pp = modes_2(z_toe_m, z_heel_m)
+            self.position_modes = (float(ph), float(pp))
+            self._go(t_s, Phase.DOUBLE, f"timeout {self.contact_timeout_s:.2f} s with F_p={float(fp):.1f} N; "
+                                        f"P_h={float(ph):.4f} m, P_p={float(pp):.4f} m")
         elif self.phase is Phase.DOUBLE and hip_at_endpoint:
             self._go(t_s, Phase.SINGLE, "hip at its endpoint")
         return self.phase

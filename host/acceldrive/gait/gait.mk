@@ -7,9 +7,19 @@ bench-gait: setup
 
 BENCH_TARGETS += bench-gait
 
-# 20 steps of the 10-DOF biped on the simulator over the emulated CAN bus (about 1 minute).
+# The 10-DOF biped on the simulator over the emulated CAN bus: 20 steps with the real-time factor next to
+# bare pybullet, the Fig. 2-15 push with and without stepping-point modification (largest impulse survived),
+# the Table 2.3 spanner and a box too tall to step over (about 15 minutes of CPU on this machine).
 .PHONY: bench-gait-walk
 bench-gait-walk: setup $(BUILD_ALL)
-	@$(VENV)/bin/acceldrive gait walk --sim --steps 20
+	@$(PY) tests/bench/bench_gait.py --sim
 
 BENCH_TARGETS += bench-gait-walk
+
+# The 2-D biped from flat ground onto the unknown 10 degree slope (thesis 2.6, Table 2.7) with environmental
+# modes, and the same run under plain position control: pitching estimates per step, peak contact forces.
+.PHONY: bench-gait-slope
+bench-gait-slope: setup $(BUILD_ALL)
+	@$(PY) tests/bench/bench_gait_slope.py
+
+BENCH_TARGETS += bench-gait-slope

@@ -1,13 +1,14 @@
 """The biped walking on the simulator over the emulated CAN bus (issue 6, step 2).
 
-Host loop at the rig's host rate (1 kHz): the acceldrive.sim MiniHost (protocol v1 frames
-only: Sync, AccRefFd, FbFd) decodes each drive's feedback into joint angle and velocity,
-:class:`~acceldrive.gait.closedloop.GaitLoop` turns them into joint acceleration references
-(resolved acceleration, 2.71-2.72) and the MiniHost sends them; the drives' firmware core
-with its disturbance observer makes the joints acceleration-controlled.  The pattern is the
-one of acceldrive.sim.harness.run_rig (lockstep, host inline in the simulator's thread,
-references after this cycle's feedback), built here so the evaluation can read the
-simulator's world (force sensors, trunk pose), which the controller never sees.
+Host loop at the rig's host rate (1 kHz): the acceldrive.sim MiniHost (protocol v1.1 frames: Sync,
+AccRefFd, FbFd, and the sensor boards' SensForce and SensImu) decodes each drive's feedback into joint
+angle and velocity, :class:`~acceldrive.gait.closedloop.GaitLoop` turns them into joint acceleration
+references (resolved acceleration, 2.71-2.72) and the MiniHost sends them; the drives' firmware core
+with its disturbance observer makes the joints acceleration-controlled.  The pattern is the one of
+acceldrive.sim.harness.run_rig (lockstep, host inline in the simulator's thread, references after
+this cycle's feedback), built here so the evaluation can read the simulator's world (force sensors,
+trunk pose, contacts), which the controller never sees.  ``video_path`` and ``log_path`` hand over to
+the simulator's VideoRecorder and bus recorder.
 
 Start-up, the reference given to GaitLoop (:class:`StartedWalker`):
 
@@ -17,9 +18,24 @@ Start-up, the reference given to GaitLoop (:class:`StartedWalker`):
           at both ends) to the walker's COG at the start of its first double support, height to
           h_g.
   walk    then the VspWalker (from_footholds: F[1] left and F[2] right side by side where
-          the feet stand, then strides) from t0 = T_single/2 of cycle 0 (first double support),
-          its clock warped, t_w = t0 + s(tau): s' rises from 0 to 1 over t_ramp by the quintic
-          smooth step, so the COG starts at rest; references v s', a s'^2 + v s''.
+          the feet stand, then strides, or the footholds past an obstacle) from t0 = T_single/2 +
+          overlap of cycle 0 (first double support, both feet down), its clock warped,
+          t_w = t0 + s(tau): s' rises from 0 to 1 over t_ramp by the quintic smooth step, so the COG
+          starts at rest; references v s', a s'^2 + v s''.
+
+Sensors on the bus (what the host may use; SensorFeedback of the MiniHost):
+  SensForce  the sole-corner forces of both feet: :func:`measured_zmp_m` (corners placed by the
+          host's kinematics) -> GaitLoop.observe_zmp, the replanning trigger of 2.4.1, with
+          ``zmp_replan_margin_m``.  Measured: replanning from the measured state whenever the CoP comes
+          within 10 mm of the sole edge falls in the second step (the CoP is on a sole edge for a fifth
+          of every single support in normal walking, and each replan moves the next foothold to its
+          width limit); off by default.
+  SensImu    trunk roll and pitch: GaitLoop.observe_trunk_attitude takes the stance sole's attitude
+          from it instead of assuming the sole flat (``use_imu``).  Measured over 4 steps with the
+          defaults: COG error 52.2 / 21.1 mm (max / rms) against 16.6 / 6.8 mm without, ZMP in the sole
+          91.8 % against 95.7 %; with the older gains and timing it fell in step 3.  The tasks then
+          close on a sole that rolls on its edge, and the resolved acceleration (sole fixed) asks the
+          rolled sole for what it cannot carry.  Off by default.
 
 Evaluation (simulator side, not on the bus):
   ZMP     centre of pressure of the sole-corner force sensors, sum f_i p_i / sum f_i with the
@@ -27,11 +43,13 @@ Evaluation (simulator side, not on the bus):
           corners, so this is the measured CoP = ZMP on flat ground).
   support polygon: during the *planned* single support, the planned stance sole's four
           corners (measured world positions); a ZMP under the swing foot (dragging foot)
-          counts as outside.  Also reported with a margin.
+          counts as outside.  A CoP on an edge (within 1 um) counts as inside; it means the sole
+          carries load only along that edge, i.e. rolls on it, so the fraction at least 1 mm inside
+          is reported too (``zmp_off_edge_fraction``), and the one ``zmp_margin_m`` inside.
   fall    trunk COG (pybullet's base position) below ``fall_height_m`` or tilt above ``fall_tilt_rad``.
   COG     tracking error |COG_ref - COG| from the joint feedback through the model (what the
-          controller tracks), and the pybullet COG of all links against the reference moved
-          into the world frame (offset fixed at start).
+          controller tracks).
+  obstacle  pybullet contact points between the robot and the obstacle box, every host cycle.
 
 Gains (measured on biped3d, 1 kHz host, DOB 100 rad/s, each run standing 2 s then walking):
 
@@ -41,19 +59,43 @@ Gains (measured on biped3d, 1 kHz host, DOB 100 rad/s, each run standing 2 s the
   (g x 0.12 / 0.53 = 2.2 m/s^2), and the stance sole, assumed fixed by the controller, rocks.
   COG 100/20: oscillation at about 1.3 Hz, still growing slowly; COG 225/30 likewise.
   COG 100/40 (overdamped), trunk and swing sole 400/40: a bounded oscillation of about 2 mm
-  standing (joint Coulomb friction and the unmodelled foot rocking), ZMP in the stance sole for
-  about 83-86 % of single support.  These are the defaults (``kp_1_s2``, ``kv_1_s``).
-  All tasks 100/20: falls in the second step (trunk tilt 0.5 rad).
+  standing.  All tasks 100/20: falls in the second step (trunk tilt 0.5 rad).
+  Defaults now: horizontal COG 60/40, vertical COG 100/40, trunk and swing sole 400/40.
 
-Gait timing (defaults 0.8 s single + 0.4 s double support, stride 0.08 m, swing 0.04 m, h_g 0.53 m,
-d 0.27 m): 20 steps 87.5 %, 40 steps 87.1 % ZMP in the stance sole, no fall.  Swing height 0.06 m:
-falls in step 18.  0.6 s + 0.6 s: 91.0 % over 4 steps, falls in step 9.  d = 0: see ``params``.
+Gait timing, 4 steps each (ZMP in the sole incl. edges / swing sole still loaded / CoP on an edge,
+percent of planned single support): 0.8 s + 0.4 s, COG 100: 82.5 / 18.7 / 28.4; 0.8 + 0.5 s:
+89.5 / 17.3 / 8.7; horizontal COG kp 60: 90.0 / 17.6 / 18.6; both: 93.5 / 17.0 / 4.5; both and
+``swing_overlap_s`` 0.1 s (the swing lifts 0.1 s before the planned single support and lands 0.1 s
+after it, so that the sole is off the ground for all of it): 95.7 / 0.0 / 20.4 -- the default.
+20 steps with the defaults: see ``make bench-gait-walk`` (tests/bench/bench_gait.py --sim).
+Swing height 0.05 m: 82.4 / 17.5 / 40.2.  Kv 60 on the COG: 82.1 / 14.3 / 49.0.
 
-What limits it (host side cannot fix): the bus carries joint states only, so the trunk's
-attitude and the stance sole's rolling on its edges are not observed (no IMU, the sole force
-sensors are not on the bus); the controller's COG is the kinematic one with the stance sole
-assumed flat.  The CoP leaves the stance sole mostly laterally (the swing sole still loaded
-early in single support, or the lateral CoP at the sole's edge).
+Shove (``impulses``, ``shove_replan_xi_m``): the divergent component xi = r + r'/w of the measured COG
+(joints, sole assumed flat) is off the reference by up to 53 mm in normal walking (99th percentile 35 mm),
+and the feedback rejects that every step.  The passive replanning of 2.4.1 amplifies what it is given by
+the LIPM's e^(w t) until a foot can take it (a 2.7 mm xi excess replanned at the start of a double
+support moved the next foothold 0.5 m, to its width limit), so: replan only the excess of xi over a
+band (60 mm) and only while a foot is in the air to be redirected (VspWalker.replan_at declines from
+just before a landing to the end of the double support).  Measured (push at 5.0 s, in double support):
+10 N s survived with and without it (1 replanning), 12 N s and 14 N s fall either way; the 2 N s of
+Fig. 2-15 at 9.5 s stays inside the band (Delta xi 13 mm) and is absorbed without a replanning; 10 N s at
+9.5 s: survived either way, sway back within 3.3 mm of the unpushed run in the third step with the
+footholds fixed, 9.4 mm with the modification (2 replannings).  A 30 mm band replans on normal-walking
+errors and falls before any push.  The (2.52) limit of this gait is 5.04 N s.
+
+Obstacle (``obstacle_announce_s``): the rig's box as the planner's cuboid (:func:`rig_box_cuboid`),
+footholds from :func:`obstacle_steps` (stamp area, 2.63-2.65, or stepping aside, or NoWayPast before
+anything moves).  Measured: the 0.12 m box announced at 3.5 s is passed by stepping aside (line shifted
+0.265 m over 6 steps, 17 steps, no fall, no contact); announced at 8.0 s it is refused (NoWayPast, no
+room left to step aside).  The spanner (announced at 8.0 s, stamp at 0.660 m, each foot crossing 0.380 m)
+is NOT stepped over: the robot falls in the 0.38 m crossing step (9-10 steps landed; 0 contact cycles
+before the fall with 0.8 + 0.5 s and 1.0 + 0.6 s cycles, 44 with 0.8 + 0.8 s; h_g 0.46 m as in
+scenarios.spanner_walk falls while lowering the COG).
+
+What limits it: the stance sole rolls on its lateral edges for about a fifth of single support (the
+CoP sweeps edge to edge at about 2 Hz); the resolved acceleration assumes it fixed.  Neither the IMU
+(above) nor a bound on the COG acceleration that keeps its LIPM ZMP 20-40 mm inside the sole (tried:
+the COG error then diverges, falls in step 1-2) fixed it.
 """
 
 from __future__ import annotations
@@ -61,13 +103,16 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from acceldrive.gait.biped import LEFT, RIGHT, BipedModel, from_sim_joints, to_sim_joints
-from acceldrive.gait.closedloop import GaitLoop, _hull, inside_convex
+from acceldrive.gait.closedloop import GaitLoop, _hull, polygon_margin_m
 from acceldrive.gait.errors import InvalidParameter
+from acceldrive.gait.obstacle import Cuboid, FootEdges, FootholdPlan, plan_footholds
+from acceldrive.gait.params import G_M_S2
 from acceldrive.gait.walker import VspWalker, WalkParams, WalkSample
 from acceldrive.gait.wholebody import TaskRef, WbcGains, WholeBodyController
 
@@ -97,7 +142,6 @@ class TaskGainWbc(WholeBodyController):
             raise InvalidParameter(f"ds_foot_scale must be in [0, 1], got {ds_foot_scale}")
         self.ds_foot_scale = float(ds_foot_scale)
         self.double_support = False
-
     def row_gains(self) -> tuple[np.ndarray, np.ndarray]:
         kp, kv = self.kp.copy(), self.kv.copy()
         if self.double_support:
@@ -106,7 +150,7 @@ class TaskGainWbc(WholeBodyController):
         return kp, kv
 
 
-def _quintic(x: float) -> tuple[float, float, float]:
+def quintic_step(x: float) -> tuple[float, float, float]:
     """10x^3 - 15x^4 + 6x^5 and its first two derivatives in x (x clipped to 0..1)."""
     if x <= 0.0:
         return 0.0, 0.0, 0.0
@@ -121,7 +165,8 @@ class StartedWalker:
     Offers what GaitLoop uses of a walker: ``sample(t)`` and ``duration_s``."""
 
     def __init__(self, params: WalkParams, n_steps: int, stand_cog_m: np.ndarray, t_stand_s: float = 2.0,
-                 t_shift_s: float = 1.5, t_ramp_s: float = 0.6) -> None:
+                 t_shift_s: float = 1.5, t_ramp_s: float = 0.6, steps_m: np.ndarray | None = None) -> None:
+        """``steps_m``: the footholds F[3], F[4], ... (x, y) [m] (n_steps of them) instead of straight strides."""
         if n_steps < 1:
             raise InvalidParameter(f"n_steps must be >= 1, got {n_steps}")
         for name, v in (("t_stand_s", t_stand_s), ("t_shift_s", t_shift_s), ("t_ramp_s", t_ramp_s)):
@@ -130,14 +175,19 @@ class StartedWalker:
         b, L = params.half_width_m, params.stride_m
         # F[0] right behind (its swing is over before t0), F[1] left and F[2] right side by side, then strides
         F = [np.array([b, -L]), np.array([-b, 0.0]), np.array([b, 0.0])]
-        for k in range(3, n_steps + 3):
-            F.append(np.array([b if k % 2 == 0 else -b, (k - 2) * L]))
+        if steps_m is None:
+            F.extend(np.array([b if k % 2 == 0 else -b, (k - 2) * L]) for k in range(3, n_steps + 3))
+        else:
+            steps = np.asarray(steps_m, dtype=float)
+            if steps.shape != (n_steps, 2):
+                raise InvalidParameter(f"steps_m must be ({n_steps}, 2) footholds (x, y) [m], got shape {steps.shape}")
+            F.extend(steps)
         self.walker = VspWalker.from_footholds(np.array(F), params, tail_cycles=2)
         self.p = params
         self.n_steps = n_steps
         self.t_stand_s, self.t_shift_s, self.t_ramp_s = t_stand_s, t_shift_s, t_ramp_s
         self.t_walk_s = t_stand_s + t_shift_s
-        self.t0_w = params.t_single_s / 2.0
+        self.t0_w = params.t_single_s / 2.0 + params.swing_overlap_s  # double support, both feet down
         s0 = self.walker.sample(self.t0_w)
         self.stand_cog_m = np.asarray(stand_cog_m, dtype=float)
         self.shift_to_m = s0.task.cog_p_m.copy()
@@ -162,7 +212,7 @@ class StartedWalker:
             return self.t0_w + T / 2.0 + (tau - T), 1.0, 0.0
         x = max(tau, 0.0) / T
         s = T * (2.5 * x ** 4 - 3.0 * x ** 5 + x ** 6)
-        b, bd, _ = _quintic(x)
+        b, bd, _ = quintic_step(x)
         return self.t0_w + s, b, bd / T
 
     def phase(self, t_s: float) -> str:
@@ -177,7 +227,7 @@ class StartedWalker:
             if t_s < self.t_stand_s:
                 p, v, a = self.stand_cog_m, z3, z3
             else:
-                b, bd, bdd = _quintic((t_s - self.t_stand_s) / self.t_shift_s)
+                b, bd, bdd = quintic_step((t_s - self.t_stand_s) / self.t_shift_s)
                 d = self.shift_to_m - self.stand_cog_m
                 p, v, a = self.stand_cog_m + b * d, bd / self.t_shift_s * d, bdd / self.t_shift_s ** 2 * d
             sw = s0.other_sole_m.copy()  # the right sole on F[2]
@@ -192,6 +242,14 @@ class StartedWalker:
                        swing_a_m_s2=k.swing_a_m_s2 * sd * sd + k.swing_v_m_s * sdd, trunk_R=k.trunk_R, swing_R=k.swing_R)
         return replace(s, task=task)
 
+    def replan_at(self, t_s: float, cog_xy_m: np.ndarray, cog_v_xy_m_s: np.ndarray) -> int:
+        """:meth:`VspWalker.replan_at` at real time t (2.4.1) once the walk runs at full speed;
+        before that (standing, shift, clock ramp) nothing is replanned and -1 is returned."""
+        if t_s < self.t_walk_s + self.t_ramp_s:
+            return -1
+        t_w, _, _ = self.walker_time(t_s)
+        return self.walker.replan_at(t_w, cog_xy_m, cog_v_xy_m_s)
+
     def steps_done(self, t_s: float) -> int:
         """Footholds landed on since the walk started (F[3] is the first step)."""
         if t_s < self.t_walk_s:
@@ -199,7 +257,32 @@ class StartedWalker:
         t_w, _, _ = self.walker_time(t_s)
         p = self.p
         # the foot lands on F[c+2] at tau = T_single/2 of cycle c: F[3] at cycle 1
-        return max(0, int(math.floor((t_w - p.t_single_s / 2.0) / p.t_cycle_s + 1e-9)))
+        return max(0, int(math.floor((t_w - p.t_single_s / 2.0 - p.swing_overlap_s) / p.t_cycle_s + 1e-9)))
+
+
+def rig_box_cuboid(terrain) -> Cuboid:
+    """The rig's ``[[terrain]]`` box (rig axes x forward, y left) as the planner's cuboid (x lateral, y travel)."""
+    (sx, sy, sz), (px, py, pz) = terrain.size_m, terrain.position_m
+    return Cuboid.centred(-py, px, sy, sx, pz + sz / 2.0)
+
+
+def obstacle_steps(params: WalkParams, n_before: int, cuboid: Cuboid, announce_cycle: int,
+                   w_max_m: float = 0.40, w_approach_m: float = 0.12,
+                   safety_m: tuple[float, float] = (0.02, 0.02)) -> tuple[np.ndarray, FootholdPlan]:
+    """Footholds F[3], ... of :class:`StartedWalker` past ``cuboid`` announced in walker cycle
+    ``announce_cycle``: the nominal strides up to the ones committed then (the support foot F[c+1] and
+    the foot in swing to F[c+2], as in :func:`~acceldrive.gait.scenarios.spanner_walk`), then
+    :func:`~acceldrive.gait.obstacle.plan_footholds` (stamp area and step over, or step aside, or NoWayPast)."""
+    b, L = params.half_width_m, params.stride_m
+    k_next = max(announce_cycle + 3, 3)
+    F = [np.array([b if k % 2 == 0 else -b, (k - 2) * L]) for k in range(0, max(k_next, n_before + 3))]
+    F[0], F[1] = np.array([b, -L]), np.array([-b, 0.0])
+    sup = (1 if (k_next - 1) % 2 == 0 else -1, float(F[k_next - 1][0]), float(F[k_next - 1][1]))
+    oth = (-sup[0], float(F[k_next - 2][0]), float(F[k_next - 2][1]))
+    plan = plan_footholds(sup, oth, cuboid, params.stride_m, w_max_m, params.swing_height_m, b, FootEdges.table_2_1(),
+                          safety_m, w_approach_m=w_approach_m, width_max_m=params.width_max_m)
+    steps = np.vstack([np.array(F[3:k_next]).reshape(-1, 2), np.array([[x, y] for _, x, y in plan.footholds])])
+    return steps, plan
 
 
 @dataclass
@@ -208,14 +291,22 @@ class SimWalkOptions:
     #: measured (4 steps unless said): VSP depth d = 0.27 m (WalkParams' default) 85.5 % ZMP in the stance
     #: sole, 87.5 % over 20 steps without a fall; d = 0.1 m 82.5 %; d = 0 (ZMP planned at the sole
     #: centre) 89.9 % over 4 steps but falls sideways in step 6 of 20 (tilt 0.5 rad at 11.0 s)
-    params: WalkParams = field(default_factory=lambda: WalkParams(t_single_s=0.8, t_double_s=0.4, stride_m=0.08,
-                                                                  swing_height_m=0.04, h_g_m=0.53, vsp_depth_m=0.27))
+    params: WalkParams = field(default_factory=lambda: WalkParams(t_single_s=0.8, t_double_s=0.5, stride_m=0.08,
+                                                                  swing_height_m=0.04, h_g_m=0.53, vsp_depth_m=0.27,
+                                                                  swing_overlap_s=0.1))
     #: per task row: COG (3), trunk attitude (2), swing sole (3), swing attitude (2)
     #: measured on biped3d (see the module docstring, "Gains"): Table 2.5's 900/60 on the COG rocks the
     #: standing robot heel to toe (growing 3 Hz oscillation, CoP at the sole edges within 1 s)
-    kp_1_s2: tuple[float, ...] = (100.0,) * 3 + (400.0,) * 7
+    kp_1_s2: tuple[float, ...] = (60.0, 60.0, 100.0) + (400.0,) * 7
     kv_1_s: tuple[float, ...] = (40.0,) * 10
     ds_foot_scale: float = 1.0
+    #: stance-sole attitude from the trunk IMU's SensImu frames (GaitLoop.observe_trunk_attitude);
+    #: False = the sole assumed as it landed (joint states only)
+    use_imu: bool = False
+    #: 2.4.1: replan from the measured COG state when the ZMP measured by the sole force sensors (SensForce
+    #: frames) comes within this distance of the stance sole's edge [m]; None = never
+    zmp_replan_margin_m: float | None = None
+    replan_interval_s: float = 0.1  # at most one replanning per this time
     t_max_s: float | None = None  # stop the run early (simulated time)
     t_stand_s: float = 2.0
     t_shift_s: float = 1.5
@@ -227,6 +318,22 @@ class SimWalkOptions:
     rig: str = "biped3d"
     chunk_s: float = 0.05
     flat_ground: bool = True  # keep only the rig's plane terrain
+    #: the rig's box named "obstacle" (biped3d: Table 2.3's cuboid 0.85 m ahead) announced to the planner at
+    #: this time [s] (section 2.5.4: 8.0 s); its footholds replace ``n_steps`` (obstacle_steps); None = no
+    #: obstacle plan (the box is then on the ground only if ``flat_ground`` is False)
+    obstacle_announce_s: float | None = None
+    obstacle_height_m: float | None = None  # the box made this tall (in memory), e.g. too tall to step over
+    obstacle_w_max_m: float = 0.40  # largest stride w_max of (2.63-2.65), also the walker's reach then
+    #: pushes on the trunk: (time [s], impulse (x lateral, y travel, z) [N s] in the model's axes), each
+    #: spread over 10 ms (the rig's [[impulse]])
+    impulses: tuple[tuple[float, tuple[float, float, float]], ...] = ()
+    #: stepping-point modification (2.4.1): when the lateral divergent component xi = r + r'/w
+    #: (w = sqrt(g / (h_g + d))) is off the reference by more than this [m], replan so that the excess
+    #: over it is passive and the footholds absorb it (run_sim_walk's law); None = never
+    shove_replan_xi_m: float | None = None
+    log_path: Path | None = None  # bus log (.blf or .log), every frame both ways; None = none
+    video_path: Path | None = None  # .mp4 of the run (the simulator's VideoRecorder, camera following the trunk)
+    video_fps: float = 25.0
 
 
 @dataclass
@@ -240,8 +347,8 @@ class SimWalkResult:
     stand_cog_err_rms_m: float
     walk_cog_err_max_m: float
     walk_cog_err_rms_m: float
-    zmp_inside_fraction: float  # planned single support, ZMP inside the planned stance sole
-    zmp_inside_margin_fraction: float  # the same with the margin
+    zmp_inside_fraction: float  # planned single support, ZMP inside the planned stance sole or on its edge
+    zmp_inside_margin_fraction: float  # the same at least ``zmp_margin_m`` inside its edges
     single_support_samples: int
     min_trunk_height_m: float
     max_tilt_rad: float
@@ -251,6 +358,13 @@ class SimWalkResult:
     real_time_factor: float
     summary: dict[str, Any]
     log: dict[str, np.ndarray]
+    replans: int = 0  # trajectory replannings from the measured state (2.4.1)
+    #: planned single support, ZMP at least 1 mm inside the stance sole's edges: with the four corner sensors
+    #: a CoP on an edge means the sole carries load only along that edge, i.e. it is rolling on it
+    zmp_off_edge_fraction: float = float("nan")
+    obstacle_plan: FootholdPlan | None = None
+    obstacle_contact_cycles: int = 0  # host cycles with any contact between the robot and the obstacle
+    messages: tuple[str, ...] = ()  # degraded footholds and other reports of the walker
 
     def table(self) -> str:
         rows = [("fell", f"{self.fell}" + (f" at {self.fall_time_s:.3f} s ({self.fall_reason})" if self.fell else "")),
@@ -258,12 +372,42 @@ class SimWalkResult:
                 ("stand COG err max / rms", f"{self.stand_cog_err_max_m * 1e3:.2f} / {self.stand_cog_err_rms_m * 1e3:.2f} mm"),
                 ("walk COG err max / rms", f"{self.walk_cog_err_max_m * 1e3:.2f} / {self.walk_cog_err_rms_m * 1e3:.2f} mm"),
                 ("ZMP in stance sole (SS)", f"{100 * self.zmp_inside_fraction:.1f} % of {self.single_support_samples} ms"),
+                ("ZMP 1 mm inside sole", f"{100 * self.zmp_off_edge_fraction:.1f} % (the rest: sole on an edge)"),
                 ("ZMP in sole, margin", f"{100 * self.zmp_inside_margin_fraction:.1f} %"),
                 ("min trunk height", f"{self.min_trunk_height_m:.4f} m"), ("max trunk tilt", f"{self.max_tilt_rad:.4f} rad"),
                 ("saturated cycles", f"{self.saturated_cycles}"), ("missing feedback", f"{self.missing_feedback_cycles}"),
+                ("replannings (2.4.1)", f"{self.replans}"),
+                *([("obstacle", f"{self.obstacle_plan.mode}, {self.obstacle_contact_cycles} cycles touching it")]
+                  if self.obstacle_plan is not None else []),
                 ("wall / real-time factor", f"{self.wall_s:.1f} s / {self.real_time_factor:.3f}")]
         w = max(len(a) for a, _ in rows)
         return "\n".join(f"{a:<{w}s}  {b}" for a, b in rows)
+
+
+#: rig axes (x forward, y left, z up) -> this model's (x lateral right, y travel, z up), see biped.py
+_P_RIG = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def imu_trunk_R(roll_rad: float, pitch_rad: float) -> np.ndarray:
+    """SensImu's Roll, Pitch (Z-Y-X in the rig's world frame, no yaw) as Ry(pitch) Rx(roll) in the model's axes."""
+    cr, sr, cp, sp = math.cos(roll_rad), math.sin(roll_rad), math.cos(pitch_rad), math.sin(pitch_rad)
+    R_rig = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])
+    return _P_RIG @ R_rig @ _P_RIG.T
+
+
+#: the sole corners of biped3d's force sensors in this model's sole frame (x lateral, y travel), in the
+#: rig's order front_left, front_right, rear_left, rear_right (rig foot points (+-0.12, +-0.07) m)
+SOLE_CORNERS_M = np.array([[-0.07, 0.12, 0.0], [0.07, 0.12, 0.0], [-0.07, -0.12, 0.0], [0.07, -0.12, 0.0]])
+
+
+def measured_zmp_m(fk, forces_N: list[list[float]], min_load_N: float = 20.0) -> np.ndarray | None:
+    """Centre of pressure (x, y) of the sole-corner forces (right, left; SensForce Force0..3) with the
+    corners placed by the host's kinematics: the measured ZMP on flat ground.  None below ``min_load_N``."""
+    f = np.concatenate([np.asarray(forces_N[RIGHT], dtype=float), np.asarray(forces_N[LEFT], dtype=float)])
+    if f.sum() < min_load_N:
+        return None
+    pts = np.vstack([fk.sole_p_m[leg] + SOLE_CORNERS_M @ fk.sole_R[leg].T for leg in (RIGHT, LEFT)])
+    return (f @ pts[:, :2]) / f.sum()
 
 
 def _tilt_rad(rpy: tuple[float, ...]) -> float:
@@ -278,14 +422,44 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     from acceldrive.sim.bus import BusMode
     from acceldrive.sim.harness import host_joints, new_channel
     from acceldrive.sim.hostlink import PipeLink
-    from acceldrive.sim.minihost import MiniHost
+    from acceldrive.sim.minihost import MiniHost, SensorFeedback
     from acceldrive.sim.rig import load_rig
     from acceldrive.sim.sim import SimOptions, Simulator
 
     opt = opt or SimWalkOptions()
+    if opt.video_path is not None and Path(opt.video_path).suffix.lower() != ".mp4":
+        raise InvalidParameter(f"video_path {str(opt.video_path)!r}: expected a .mp4 file")
+    if opt.log_path is not None and Path(opt.log_path).suffix.lower() not in (".blf", ".log"):
+        raise InvalidParameter(f"log_path {str(opt.log_path)!r}: expected a .blf or .log bus log")
+    for name in ("shove_replan_xi_m", "zmp_replan_margin_m"):
+        v = getattr(opt, name)
+        if v is not None and not (math.isfinite(v) and v >= (0.0 if name == "zmp_replan_margin_m" else 1e-9)):
+            raise InvalidParameter(f"{name} must be a finite distance {'>= 0' if name == 'zmp_replan_margin_m' else '> 0'} m "
+                                   f"or None, got {v}")
     rig = load_rig(opt.rig)
-    if opt.flat_ground:  # biped3d also carries the Table 2.3 spanner 0.85 m ahead: drop it (in memory only)
+    box = None
+    if opt.obstacle_announce_s is not None:
+        box_i = next((i for i, t in enumerate(rig.terrain) if t.kind == "box" and t.name == "obstacle"), None)
+        if box_i is None:
+            raise InvalidParameter(f"rig {opt.rig}: obstacle_announce_s needs a [[terrain]] box named 'obstacle'")
+        box = rig.terrain[box_i]
+        if opt.obstacle_height_m is not None:
+            if not 0.0 < opt.obstacle_height_m <= 1.0:
+                raise InvalidParameter(f"obstacle_height_m must be in (0, 1] m, got {opt.obstacle_height_m}")
+            h = opt.obstacle_height_m
+            box = replace(box, size_m=(box.size_m[0], box.size_m[1], h), position_m=(*box.position_m[:2], h / 2.0))
+        rig = replace(rig, terrain=tuple(t for t in rig.terrain if t.kind == "plane") + (box,))  # box last
+    elif opt.flat_ground:  # biped3d also carries the Table 2.3 spanner 0.85 m ahead: drop it (in memory only)
         rig = replace(rig, terrain=tuple(t for t in rig.terrain if t.kind == "plane"))
+    if opt.impulses:
+        from acceldrive.sim.rig import ImpulseConfig
+
+        pushes = []
+        for t_push, (jx, jy, jz) in opt.impulses:
+            if not (math.isfinite(t_push) and t_push >= 0.0 and all(math.isfinite(v) for v in (jx, jy, jz))):
+                raise InvalidParameter(f"impulse ({t_push}, ({jx}, {jy}, {jz})): time must be >= 0 s, values finite")
+            pushes.append(ImpulseConfig("trunk", float(t_push), (float(jy), float(-jx), float(jz))))  # rig axes
+        rig = replace(rig, impulses=rig.impulses + tuple(pushes))
     names = [j.name for j in rig.joints]
     model = BipedModel()
     ctl = TaskGainWbc(model, np.array(opt.kp_1_s2), np.array(opt.kv_1_s), opt.ds_foot_scale)
@@ -295,57 +469,112 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     # the model's world is the walker's: the left sole flat on F[1] = (-half width, 0)
     off = np.array([-opt.params.half_width_m, 0.0, 0.0])
     sw = StartedWalker(opt.params, opt.n_steps, stand_cog + off, opt.t_stand_s, opt.t_shift_s, opt.t_ramp_s)
+    plan = None
+    if box is not None:  # the footholds past the obstacle, from the ones committed at the announcement
+        t_w, _, _ = sw.walker_time(max(opt.obstacle_announce_s, sw.t_walk_s))
+        # the crossing stride of (2.65) is up to w_max (as scenarios.spanner_walk): the walker's reach widened to it
+        p_obs = replace(opt.params, stride_max_m=max(opt.params.stride_max_m, opt.obstacle_w_max_m))
+        steps, plan = obstacle_steps(p_obs, 0, rig_box_cuboid(box), int(t_w // p_obs.t_cycle_s),
+                                     w_max_m=opt.obstacle_w_max_m)
+        sw = StartedWalker(p_obs, len(steps), stand_cog + off, opt.t_stand_s, opt.t_shift_s, opt.t_ramp_s, steps)
     right_err = fk0.sole_p_m[RIGHT] + off - sw._s0.other_sole_m
     if np.max(np.abs(right_err)) > 1e-6:
         raise InvalidParameter(f"standing pose's right sole is {right_err} m off the foothold F[2]")
     loop = GaitLoop(sw, ctl, 0.0)
+    w_vsp = math.sqrt(G_M_S2 / opt.params.h_m)
 
     client = pb.connect(pb.DIRECT)
     link = PipeLink(new_channel())
     host_bus = link.host_bus()
-    sim = Simulator(rig, client, link, SimOptions(progress=False, trace_drives=False))
+    sim = Simulator(rig, client, link, SimOptions(progress=False, trace=False, trace_drives=False, record_path=opt.log_path,
+                                                  video_path=opt.video_path, video_fps=opt.video_fps,
+                                                  video_camera={"distance_m": 2.0}))
     world = sim.world
-    sensors = world.sensors  # (_SensorModel: .cfg.name, .link, .pts)
+    box_id = world.terrain_ids[-1] if box is not None else None
+    boards = SensorFeedback(expected=tuple(sim.boards.nodes))  # the sensor boards' frames, as decoded by the host
+    force_nodes = {}
+    for leg, suffix in ((RIGHT, "_r"), (LEFT, "_l")):
+        fs = next((f for f in rig.force_sensors if f.link.endswith(suffix) and f.node is not None), None)
+        if fs is None or len(fs.points_m) != 4:
+            raise InvalidParameter(f"rig {opt.rig}: needs a 4-corner force sensor board on foot{suffix}")
+        force_nodes[leg] = fs.node
+    imu_node = None
+    if opt.use_imu:
+        if rig.imu is None:
+            raise InvalidParameter(f"rig {opt.rig}: use_imu needs an [imu] board on the bus")
+        imu_node = rig.imu.node
+    sensors = world.sensors  # (.cfg: the rig's ForceSensorConfig, .link: pybullet link index)
     sole_idx = {RIGHT: next(i for i, s in enumerate(sensors) if s.cfg.name.endswith("_r")),
                 LEFT: next(i for i, s in enumerate(sensors) if s.cfg.name.endswith("_l"))}
-    logs: dict[str, list] = {k: [] for k in ("t", "cog_err", "stance", "ss", "zmp", "zin", "zin_m", "h", "tilt",
-                                             "fz", "phase", "steps", "zmp_rel")}
-    state = {"sat": 0, "fell": False, "reason": "", "t_fall": None}
+    logs: dict[str, list] = {k: [] for k in ("t", "cog_err", "stance", "ss", "zmp", "zin", "zin_1mm", "zin_m", "h", "tilt",
+                                             "fz", "phase", "steps", "zmp_rel", "zmp_edge", "sole_dz", "task_err",
+                                             "xi_err", "sway", "obstacle_contact")}
+    state = {"sat": 0, "fell": False, "reason": "", "t_fall": None, "t_replan": -math.inf}
 
     def law(t_s: float, fb) -> list[float]:
         q = from_sim_joints({n: f.pos_rad for n, f in zip(names, fb)})
         qd = from_sim_joints({n: f.vel_rad_s for n, f in zip(names, fb)})
+        if imu_node is not None:
+            roll, pitch, _, _ = boards.attitude(imu_node)
+            loop.observe_trunk_attitude(q, imu_trunk_R(roll, pitch))
         ctl.double_support = sw.sample(t_s).double_support
+        n_replans = len(loop.replans)
         out, s = loop.cycle(t_s, q, qd)
+        if len(loop.replans) > n_replans:
+            state["t_replan"] = t_s
         state["sat"] += int(out.saturated)
+        dr = -out.task_err[:2]  # measured - reference COG (x, y)
+        dv = out.task_vel[:2] - s.task.cog_v_m_s[:2]
+        dxi = dr + dv / w_vsp  # divergent component r + r'/w, measured - reference
+        logs["xi_err"].append(-dxi[0])
+        logs["sway"].append(out.fk.cog_m[:2] - loop.stance_p_m[:2])
+        a = opt.shove_replan_xi_m
+        if a is not None and abs(dxi[0]) > a and t_s - state["t_replan"] >= opt.params.t_cycle_s:
+            # 2.4.1 with the ankle in the loop: the feedback keeps rejecting up to a of the divergent
+            # component (what it does every step, measured up to 53 mm); the excess is made passive -- the
+            # reference passes through the measured position with xi = xi_ref + excess -- and the
+            # stepping points absorb it
+            excess = dxi - np.clip(dxi, -a, a)
+            loop.replan_state = (s.task.cog_p_m[:2] + dr, s.task.cog_v_m_s[:2] + w_vsp * (excess - dr))
+            loop.replan_pending = True
+        if (opt.zmp_replan_margin_m is not None and not s.double_support
+                and t_s - state["t_replan"] >= opt.replan_interval_s):
+            zmp_meas = measured_zmp_m(out.fk, [boards.forces_N(force_nodes[leg]) for leg in (RIGHT, LEFT)])
+            if zmp_meas is not None:
+                loop.observe_zmp(zmp_meas, opt.zmp_replan_margin_m)  # outside: the next cycle replans
         ph = sw.phase(t_s)
         # ---- evaluation, simulator side
         f = world.sensor_forces()
         pts, loads = {}, {}
         for leg in (RIGHT, LEFT):
             sm = sensors[sole_idx[leg]]
-            pts[leg] = np.array([world._world_point(sm.link, tuple(pt)) for pt in sm.pts])
+            st = pb.getLinkState(world.body, sm.link, computeForwardKinematics=True, physicsClientId=client)
+            pts[leg] = np.array([pb.multiplyTransforms(st[4], st[5], pt, (0, 0, 0, 1))[0] for pt in sm.cfg.points_m])
             loads[leg] = f[4 * sole_idx[leg]: 4 * sole_idx[leg] + 4]
         ftot = float(f.sum())
         allp = np.vstack([pts[RIGHT], pts[LEFT]])
         allf = np.concatenate([loads[RIGHT], loads[LEFT]])
         zmp = (allf @ allp[:, :2]) / ftot if ftot > 1e-6 else np.array([np.nan, np.nan])
         ss = ph == "walk" and not s.double_support
-        zin = zin_m = False
+        edge = math.nan
         if ss and ftot > 1e-6:
-            st = loop.stance
-            poly = _corners_hull(pts[st][:, :2])
-            zin = inside_convex(zmp, poly)
-            zin_m = inside_convex(zmp, poly, opt.zmp_margin_m)
+            edge = polygon_margin_m(zmp, _corners_hull(pts[loop.stance][:, :2]))
+        if box_id is not None:  # any contact of the robot with the obstacle (simulator side)
+            logs["obstacle_contact"].append(len(pb.getContactPoints(bodyA=world.body, bodyB=box_id,
+                                                                    physicsClientId=client)) > 0)
         pos, rpy = world.base_pose()
         logs["t"].append(t_s)
         logs["cog_err"].append(float(np.linalg.norm(out.task_err[:3])))
+        logs["task_err"].append(out.task_err)
         logs["stance"].append(loop.stance)
         logs["ss"].append(ss)
         logs["zmp"].append(zmp)
         logs["zmp_rel"].append(zmp - pts[loop.stance][:, :2].mean(axis=0))
-        logs["zin"].append(zin)
-        logs["zin_m"].append(zin_m)
+        logs["zin"].append(edge >= -1e-6)  # on the edge (the sole rolling on it) included; 1 um for rounding
+        logs["zin_1mm"].append(edge >= 1e-3)
+        logs["zin_m"].append(edge >= opt.zmp_margin_m)
+        logs["zmp_edge"].append(edge)
+        logs["sole_dz"].append([float(np.ptp(pts[leg][:, 2])) for leg in (RIGHT, LEFT)])
         logs["h"].append(pos[2])
         tilt = _tilt_rad(rpy)
         logs["tilt"].append(tilt)
@@ -360,7 +589,7 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         return list(to_sim_joints(out.qdd_ref_rad_s2)[n] for n in names)
 
     mini = MiniHost(host_bus, host_joints(rig), rig.host_period_s, rig.bus.mode is BusMode.FD, law,
-                    refs_after_feedback=True)
+                    refs_after_feedback=True, sensors=boards)
     duration = sw.duration_s if opt.t_max_s is None else min(sw.duration_s, opt.t_max_s)
     mini.inline_cycles = int(round(duration / rig.host_period_s)) + 10
     sim.host_step = mini.inline_cycle
@@ -406,9 +635,12 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         walk_cog_err_max_m=_mx(ce[walk]), walk_cog_err_rms_m=_rms(ce[walk]),
         zmp_inside_fraction=float(lg["zin"][ss].mean()) if n_ss else float("nan"),
         zmp_inside_margin_fraction=float(lg["zin_m"][ss].mean()) if n_ss else float("nan"),
+        zmp_off_edge_fraction=float(lg["zin_1mm"][ss].mean()) if n_ss else float("nan"),
         single_support_samples=n_ss, min_trunk_height_m=float(lg["h"].min()), max_tilt_rad=float(lg["tilt"].max()),
         saturated_cycles=state["sat"], missing_feedback_cycles=mini.missing_feedback, wall_s=wall,
-        real_time_factor=(float(t[-1]) / wall if t.size and wall > 0 else 0.0), summary=summary, log=lg)
+        real_time_factor=(float(t[-1]) / wall if t.size and wall > 0 else 0.0), summary=summary, log=lg,
+        replans=len(loop.replans), messages=tuple(sw.walker.messages), obstacle_plan=plan,
+        obstacle_contact_cycles=int(lg["obstacle_contact"].sum()) if lg["obstacle_contact"].size else 0)
 
 
 def _corners_hull(p2: np.ndarray) -> np.ndarray:

@@ -84,20 +84,26 @@ def swing_tip(t_s: float, l_p_m: ArrayLike, l_ch_m: ArrayLike, T_s: float, h_f_m
 
 
 def swing_tip_cycle(t_s: float, l_im2: ArrayLike, l_i: ArrayLike, l_im1: ArrayLike, l_ip1: ArrayLike,
-                    t_single_s: float, t_double_s: float, h_f_m: float) -> SwingSample:
+                    t_single_s: float, t_double_s: float, h_f_m: float, overlap_s: float = 0.0) -> SwingSample:
     """Swing tip over one VSP walking cycle, t from the middle of the current single support
     (eq. 2.56, 2.57): first the leg landing on l(i) (coming from l(i-2)) finishes its swing,
-    it stays on l(i) through double support, then the other leg swings from l(i-1) to l(i+1)."""
+    it stays on l(i) through double support, then the other leg swings from l(i-1) to l(i+1).
+
+    ``overlap_s`` (0 in the thesis): each swing starts that long before the single support and
+    lands that long after it, i.e. lasts T_single + 2 overlap, so that the sole is off the ground
+    for the whole planned single support although a real leg unloads and lands with a lag."""
     require_positive("t_single_s", t_single_s, "s")
     require_positive("t_double_s", t_double_s, "s")
-    ts, td = t_single_s, t_double_s
+    ts, td, ov = t_single_s, t_double_s, overlap_s
+    if not 0.0 <= ov < td / 2.0:
+        raise InvalidParameter(f"swing overlap {ov} s must be in [0, T_double/2 = {td / 2.0}) s")
     zero = np.zeros_like(np.asarray(l_i, dtype=float))
-    if t_s < ts / 2.0:
-        s = swing_tip(t_s + ts / 2.0, l_im2, l_i, ts, h_f_m)
-    elif t_s <= ts / 2.0 + td:
+    if t_s < ts / 2.0 + ov:
+        s = swing_tip(t_s + ts / 2.0 + ov, l_im2, l_i, ts + 2.0 * ov, h_f_m)
+    elif t_s <= ts / 2.0 + td - ov:
         return SwingSample(np.asarray(l_i, dtype=float).copy(), zero, zero.copy(), 0.0, 0.0, 0.0)
     else:
-        s = swing_tip(t_s - td - ts / 2.0, l_im1, l_ip1, ts, h_f_m)
+        s = swing_tip(t_s - td - ts / 2.0 + ov, l_im1, l_ip1, ts + 2.0 * ov, h_f_m)
     return s
 
 

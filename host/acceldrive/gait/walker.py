@@ -70,6 +70,9 @@ class WalkParams:
     stride_max_m: float = 0.25
     width_min_m: float = 0.10
     width_max_m: float = 0.40
+    #: each swing lifts off this long before the planned single support and lands this long after it
+    #: (stepping.swing_tip_cycle; 0 in the thesis); the stance changes over at the lift-off
+    swing_overlap_s: float = 0.0
 
     @property
     def h_m(self) -> float:
@@ -222,20 +225,30 @@ class VspWalker:
         reference becomes passive to the disturbance: no correction is commanded against it),
         and the footholds after it are replanned.  If the landing foot is still in the air (more
         than ``min_redirect_s`` before it lands) it is redirected too, with a quintic blend that
-        keeps the swing's position, velocity and acceleration continuous.  Returns the cycle."""
+        keeps the swing's position, velocity and acceleration continuous.  In the second half of a
+        cycle (after the double support) the foot landing on F[c+3] is in the air: that is cycle c+1
+        before its mid single support, handled as such.  Returns the cycle, or -1 when declined: from
+        ``min_redirect_s`` before a landing to the end of the double support no foot is in the air
+        to take the disturbance (replanned then, only the steps after the next one would move, each
+        delayed by a cycle, so the divergent mode would grow about e^(w T) times before they act)."""
         p = self.p
         c = int(min(max(np.floor(t_s / p.t_cycle_s), 0), self.n_cycles - 1))
         tau = t_s - c * p.t_cycle_s
+        ds_end = p.t_single_s / 2.0 + p.t_double_s
+        if p.t_single_s / 2.0 + p.swing_overlap_s - min_redirect_s <= tau <= ds_end:
+            # double support (the VSP moves between the feet) or a landing too close to redirect: no foot
+            # can take the disturbance before the next one lifts; declined (the caller may retry)
+            return -1
+        if tau > ds_end and c + 1 < self.n_cycles:
+            # the foot landing on F[c+3] is in the air and the VSP rests on F[c+2]: this is cycle c+1
+            # before its mid single support (tau < 0 there), where its landing foot can be redirected.
+            # The rest of cycle c follows the same pendulum about F[c+2]: it passes through the state too.
+            self.cycles[c].r0_m, self.cycles[c].v0_m_s = self._start_through(c, tau, cog_xy_m, cog_v_xy_m_s)
+            c, tau = c + 1, tau - p.t_cycle_s
         w = self.coeffs.omega_rad_s
         cp = self.cycles[c]
-        # response to the VSP motion alone, then invert the homogeneous part (det = 1)
-        gr, gv, _, _ = vsp_cycle_state(0.0, 0.0, cp.delta_m, p.t_single_s, p.t_double_s, p.h_m, tau)
-        r_t = np.asarray(cog_xy_m, dtype=float) - self.footholds[c + 1] - gr
-        v_t = np.asarray(cog_v_xy_m_s, dtype=float) - gv
-        ch, sh = math.cosh(w * tau), math.sinh(w * tau)
-        r0 = ch * r_t - sh / w * v_t
-        v0 = -w * sh * r_t + ch * v_t
-        t_land = p.t_single_s / 2.0
+        r0, v0 = self._start_through(c, tau, cog_xy_m, cog_v_xy_m_s)
+        t_land = p.t_single_s / 2.0 + p.swing_overlap_s
         if tau < t_land - min_redirect_s and cp.redirect is None:
             # the landing foot is still in the air: move it (2.4.1, "l_ch is also replanned") so
             # that the divergent component at the next mid single support is the nominal one
@@ -252,6 +265,19 @@ class VspWalker:
             cp.degraded, cp.message = bool(msg), msg
         self.replan(c, r0, v0)
         return c
+
+    def _start_through(self, c: int, tau_s: float, cog_xy_m: np.ndarray,
+                       cog_v_xy_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Start state of cycle c (relative to F[c+1]) whose (2.53-2.55) pass through the absolute COG
+        state at tau into the cycle: the response to the VSP motion alone removed, the homogeneous
+        part inverted (det = 1)."""
+        p = self.p
+        w = self.coeffs.omega_rad_s
+        gr, gv, _, _ = vsp_cycle_state(0.0, 0.0, self.cycles[c].delta_m, p.t_single_s, p.t_double_s, p.h_m, tau_s)
+        r_t = np.asarray(cog_xy_m, dtype=float) - self.footholds[c + 1] - gr
+        v_t = np.asarray(cog_v_xy_m_s, dtype=float) - gv
+        ch, sh = math.cosh(w * tau_s), math.sinh(w * tau_s)
+        return ch * r_t - sh / w * v_t, -w * sh * r_t + ch * v_t
 
     # ---------------------------------------------------------------- given footholds
     @classmethod
@@ -328,11 +354,18 @@ class VspWalker:
         pos, vel, acc, u, c, tau = self.cog_state(t_s)
         F = self.footholds
         cp = self.cycles[c]
+        ov = p.swing_overlap_s
+        lift = p.t_single_s / 2.0 + p.t_double_s - ov
+        # a redirected landing (replan_at): this cycle's landing on F[c+2], or in the second half the
+        # next cycle's on F[c+3] when that was redirected before this cycle ended
+        red, tau_red = (cp.redirect, tau) if tau <= lift else (
+            (self.cycles[c + 1].redirect, tau - p.t_cycle_s) if c + 1 < self.n_cycles else (None, tau))
         l_land = F[c + 2] if cp.redirect is None else F[c + 2] - cp.redirect[2]
-        sw = swing_tip_cycle(tau, F[c], l_land, F[c + 1], F[c + 3], p.t_single_s, p.t_double_s, p.swing_height_m)
-        if cp.redirect is not None and tau <= p.t_single_s / 2.0 + p.t_double_s:
-            t0, t1, off = cp.redirect
-            sg = min(max((tau - t0) / (t1 - t0), 0.0), 1.0)
+        l_next = F[c + 3] if red is None or tau <= lift else F[c + 3] - red[2]
+        sw = swing_tip_cycle(tau, F[c], l_land, F[c + 1], l_next, p.t_single_s, p.t_double_s, p.swing_height_m, ov)
+        if red is not None:
+            t0, t1, off = red
+            sg = min(max((tau_red - t0) / (t1 - t0), 0.0), 1.0)
             b = sg ** 3 * (10.0 - 15.0 * sg + 6.0 * sg * sg)
             bd = 30.0 * sg * sg * (1.0 - sg) ** 2 / (t1 - t0) if 0.0 < sg < 1.0 else 0.0
             bdd = 60.0 * sg * (1.0 - sg) * (1.0 - 2.0 * sg) / (t1 - t0) ** 2 if 0.0 < sg < 1.0 else 0.0
@@ -340,8 +373,9 @@ class VspWalker:
                           sw.hdd_m_s2)
         ds_end = p.t_single_s / 2.0 + p.t_double_s
         in_ds = p.t_single_s / 2.0 <= tau <= ds_end
-        k_st = c + 1 if tau <= ds_end else c + 2  # same boundary as swing_tip_cycle (2.56)
-        k_other = c + 2 if tau <= ds_end else c + 3
+        lift = ds_end - ov  # same boundary as swing_tip_cycle (2.56): the stance changes at the lift-off
+        k_st = c + 1 if tau <= lift else c + 2
+        k_other = c + 2 if tau <= lift else c + 3
         stance = RIGHT if k_st % 2 == 0 else LEFT
         task = TaskRef(cog_p_m=np.array([pos[0], pos[1], p.h_g_m]), cog_v_m_s=np.array([vel[0], vel[1], 0.0]),
                        cog_a_m_s2=np.array([acc[0], acc[1], 0.0]),

@@ -1,4 +1,4 @@
-"""The MiniHost's fast feedback decoder gives exactly acceldrive.protocol's decode, errors included."""
+"""acceldrive.protocol.fast gives exactly acceldrive.protocol's bytes and decode, errors included."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import can
 import pytest
 
 from acceldrive.protocol import PROTOCOL, ProtocolError
-from acceldrive.sim.minihost import FAST_MESSAGES, FastFeedbackDecoder
+from acceldrive.protocol.fast import FAST_MESSAGES, FastFeedbackDecoder
 
 
 def _frames(rng: random.Random):
@@ -54,7 +54,7 @@ def test_fast_decoder_hands_other_frames_and_bad_lengths_to_the_protocol():
 
 
 def test_fast_ref_encoder_gives_the_bytes_of_make_accref():
-    from acceldrive.sim.minihost import FastRefEncoder
+    from acceldrive.protocol.fast import FastRefEncoder
     enc = FastRefEncoder()
     rng = random.Random(7)
     specials = [0.0, -0.0, 0.025, -0.025, 0.075, 1638.35, -1638.35, 1e6, -1e6, float("nan"), 12.34]
@@ -76,7 +76,7 @@ def test_fast_ref_encoder_gives_the_bytes_of_make_accref():
 
 
 def test_fast_sync_gives_the_bytes_of_make_sync():
-    from acceldrive.sim.minihost import FastRefEncoder
+    from acceldrive.protocol.fast import FastRefEncoder
     enc = FastRefEncoder()
     for counter, t_us in [(0, 0), (1, 1000), (65535, 2**32 - 1), (65536 + 7, 2**32 + 5), (12345, 987654321)]:
         for fd_bus in (False, True):
@@ -84,3 +84,27 @@ def test_fast_sync_gives_the_bytes_of_make_sync():
             got = enc.make_sync(counter, t_us, fd_bus)
             assert (got.arbitration_id, bytes(got.data), got.is_fd, got.bitrate_switch) == \
                 (want.arbitration_id, bytes(want.data), want.is_fd, want.bitrate_switch)
+
+
+@pytest.mark.parametrize("name", ["SensForce", "SensImu", "FbFd", "Heartbeat"])
+def test_fast_encoder_gives_the_bytes_of_protocol_encode(name):
+    from acceldrive.protocol.fast import FastEncoder
+
+    enc = FastEncoder(name)
+    m = PROTOCOL.db.get_message_by_name(name)
+    rng = random.Random(7)
+    for _ in range(400):
+        values = {}
+        for sg in m.signals:
+            span = float(sg.maximum - sg.minimum)
+            values[sg.name] = (rng.uniform(float(sg.minimum) - 0.2 * span, float(sg.maximum) + 0.2 * span)
+                               if sg.scale != 1 else rng.randrange(int(sg.minimum), int(sg.maximum) + 1))
+        if rng.random() < 0.1:
+            values[m.signals[0].name] = float("nan")
+        if rng.random() < 0.2:
+            values.pop(m.signals[-1].name)
+        assert enc.encode(values) == PROTOCOL.encode(name, values)[0], values
+    with pytest.raises(ProtocolError):
+        enc.encode({"NoSuchSignal": 1.0})
+    with pytest.raises(ValueError, match="E2E"):
+        FastEncoder("AccRefFd16")

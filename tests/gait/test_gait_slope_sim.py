@@ -1,0 +1,127 @@
+"""The 2-D biped landing on the unknown 10 degree slope on the simulator (issue 6, item 5, shortened).
+
+The full walk (rig biped2d_slope, Table 2.6 timing, seven steps) is tests/bench/bench_gait_slope.py.  Here
+one step lands wholly on the slope: the rig's standing pose is changed to the right foot 0.16 m behind
+the left one and the slope (10 degrees, unknown to the controller) lies under the right foot's lane only,
+starting just past its toe; the right foot swings 0.32 m onto it.  Shorter phases (1.0 s double, 1.5 s
+single support).  Drives = firmware core, SensForce frames on the emulated bus.
+"""
+
+import math
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from acceldrive.gait.envmode import Phase
+from acceldrive.gait.slopewalk import PlanarBiped, SlopeWalkOptions, run_slope_walk
+from acceldrive.sim.rig import RIGS_DIR
+
+SLOPE_RAD = math.radians(10.0)
+AHEAD_L, BEHIND_R, HIP_Z = 0.08, -0.08, 0.30  # ankles' x about the hip (m), hip height (m) at the start
+SLOPE_START_M = BEHIND_R + 0.185 + 0.010  # just past the right toe (Table 2.4: toe 0.185 m)
+
+
+def _lane_slope_rig(tmp_path) -> str:
+    """biped2d_slope.toml with the staggered standing pose and the slope under the right lane only."""
+    src = (RIGS_DIR / "biped2d_slope.toml").read_text()
+    q = PlanarBiped().standing_joint_angles(AHEAD_L, BEHIND_R, HIP_Z)
+    values = iter(q)
+    src = re.sub(r"initial_pos_rad = \S+", lambda _: f"initial_pos_rad = {next(values):.6f}", src)
+    src = src.replace('urdf = "biped2d.urdf"', f'urdf = "{(RIGS_DIR / "biped2d.urdf").as_posix()}"')
+    src = re.sub(r"base_position_m = \[[^]]*\]", f"base_position_m = [0.0, 0.0, {HIP_Z + 0.001}]", src)
+    src = src[:src.index("[[terrain]]")] + f"""[[terrain]]
+kind = "plane"
+
+[[terrain]]
+kind = "slope"
+angle_deg = 10.0
+start_m = {SLOPE_START_M}
+position_m = [0.0, -0.08, 0.0]  # the right foot's lane (hip at y = -0.08)
+size_m = [1.0, 0.12, 0.2]
+"""
+    path = tmp_path / "lane_slope.toml"
+    path.write_text(src)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def landings(tmp_path_factory):
+    rig = _lane_slope_rig(tmp_path_factory.mktemp("rig"))
+    opt = SlopeWalkOptions(rig=rig, n_steps=1, t_single_s=1.5, t_double_s=1.0, t_lower_s=0.6, step_m=0.16,
+                           waist_height_m=0.28, final_double_s=0.6)
+    return {comp: run_slope_walk(replace(opt, compliance=comp)) for comp in (True, False)}
+
+
+def test_pitching_mode_estimate_on_the_unknown_slope(landings):
+    r = landings[True]
+    assert not r.fell and r.done, r.table()
+    assert r.force_frames > 2 * 3000  # both foot boards, one SensForce per SYNC
+    (s,) = r.steps
+    assert s.leg == "r" and s.t_contact_s is not None and s.t_double_s is not None, r.table()
+    assert "P_p=" in s.double_reason  # the position modes extracted on entering double support
+    # Table 2.7: 0.158 .. 0.197 rad once on the slope; the simulator's own foot pitch is the truth here
+    assert s.pitch_rad == pytest.approx(SLOPE_RAD, abs=0.03), r.table()
+    assert s.pitch_rad == pytest.approx(s.true_pitch_rad, abs=0.01), r.table()
+    assert s.heave_m == pytest.approx(s.true_heave_m, abs=0.005), r.table()
+
+
+def test_pitching_compliance_lowers_the_landing_force(landings):
+    soft, stiff = landings[True], landings[False]
+    assert not stiff.fell, stiff.table()
+    (a,), (b,) = soft.steps, stiff.steps
+    # plain position control presses the toe into the slope it does not know; the modes yield
+    assert a.peak_toe_10ms_N < 0.8 * b.peak_toe_10ms_N, soft.table() + "\n" + stiff.table()  # measured 208 vs 345 N
+    assert b.double_reason.startswith("timeout")  # F_p never returned to zero under position control
+
+
+def test_phase_sequence_and_bad_options(capsys):
+    import argparse
+
+    from acceldrive.gait import InvalidParameter
+    from acceldrive.gait.slopewalk import register_slope
+    with pytest.raises(InvalidParameter, match="waist_height_m 0.5 m is beyond the leg's reach"):
+        SlopeWalkOptions(waist_height_m=0.5).check()
+    with pytest.raises(InvalidParameter, match="force_source must be 'bus' or 'sim'"):
+        SlopeWalkOptions(force_source="truth").check()
+    assert [p.name for p in Phase] == ["SINGLE", "CONTACT", "DOUBLE"]
+    ap = argparse.ArgumentParser()
+    register_slope(ap.add_subparsers())
+    args = ap.parse_args(["slope", "--sim", "--steps", "0"])
+    assert args.func(args) == 2  # refused before anything runs
+    assert "refused: n_steps must be >= 1, got 0" in capsys.readouterr().err
+
+
+def test_planar_kinematics_match_pybullet():
+    import pybullet as p
+
+    from acceldrive.sim.rig import load_rig
+    from acceldrive.sim.world import PhysicsWorld
+    c = p.connect(p.DIRECT)
+    try:
+        w = PhysicsWorld(load_rig("biped2d_slope"), c)
+        q = np.array([-0.4, 0.7, -0.2, 0.1, 0.5, -0.3])
+        for k, v in zip(w.driven, q):
+            p.resetJointState(w.body, k, v, physicsClientId=c)
+        p.resetJointState(w.body, w.joint_index["plane_pitch"], 0.15, physicsClientId=c)
+
+        def pose(name):
+            st = p.getLinkState(w.body, w.link_index[name], computeForwardKinematics=True, physicsClientId=c)
+            return np.array(st[4])[[0, 2]], p.getEulerFromQuaternion(st[5])[1], st
+        ankle_r, pitch_r, _ = pose("foot_r")
+        _, pitch_l, st_l = pose("foot_l")
+        _, pitch_t, _ = pose("trunk")
+        m = PlanarBiped()
+        y, J, _, _ = m.tasks(q, np.zeros(6), "r", ankle_r, pitch_r)
+        heel = np.array(p.multiplyTransforms(st_l[4], st_l[5], [-0.115, 0, -0.05], [0, 0, 0, 1])[0])[[0, 2]]
+        assert np.allclose(y[:2], [0.0, load_rig("biped2d_slope").base_position_m[2]], atol=1e-6)  # hip
+        assert y[2] == pytest.approx(pitch_t, abs=1e-6) and y[5] == pytest.approx(pitch_l, abs=1e-6)
+        assert np.allclose(y[3:5], heel, atol=1e-6)
+        eps = 1e-6
+        for j in range(6):  # the analytic Jacobian against finite differences
+            dq = np.zeros(6)
+            dq[j] = eps
+            assert np.allclose((m.tasks(q + dq, np.zeros(6), "r", ankle_r, pitch_r)[0] - y) / eps, J[:, j], atol=1e-5)
+    finally:
+        p.disconnect(c)

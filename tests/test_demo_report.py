@@ -1,0 +1,65 @@
+"""`acceldrive demo --quick`: the biped on the simulator (filmed), the flywheel and bilateral runs, one report folder.
+
+(Covers what tests/sim/test_demo.py checks of the flywheel part as well, so that one can go.)
+"""
+
+from __future__ import annotations
+
+import json
+
+import can
+import imageio_ffmpeg
+import pytest
+
+from acceldrive.cli import main
+from acceldrive.demo import QUICK_STAND_S, QUICK_VIDEO_FPS
+from acceldrive.protocol import PROTOCOL
+
+
+def test_demo_quick_writes_the_whole_report(tmp_path, capsys):
+    assert main(["demo", "--quick", "--no-progress", "--out", str(tmp_path)]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "ok" and s["exit_code"] == 0 and s["versions"]["protocol"] == "%d.%d" % PROTOCOL.version
+    assert s["meta"]["walk_rig"] == "biped3d" and s["meta"]["host_rate_hz"] == 1000.0
+
+    # the biped: stood the whole time on the bus-driven drives
+    w = s["walk"]
+    assert not w["fell"] and w["t_end_s"] == pytest.approx(QUICK_STAND_S, abs=2e-3)  # s simulated
+    assert w["min_trunk_height_m"] > 0.85 and w["max_tilt_rad"] < 0.05  # standing trunk at 0.894 m
+    assert w["sim"]["host_timeouts"] == 0
+    n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "walk.mp4"))
+    assert abs(n_frames - QUICK_VIDEO_FPS * QUICK_STAND_S) <= 1  # one frame per 1/fps of simulated time
+    frames = list(can.LogReader(str(tmp_path / "logs" / "walk.blf")))
+    names = {PROTOCOL.decode_frame(m).name for m in frames}
+    assert {"Sync", "FbFd", "SensForce", "SensImu"} <= names  # drives' feedback and the sensor boards
+    assert abs(len(frames) - w["sim"]["bus"]["frames"]) <= 2  # every frame of the bus in the log (one in flight at the end)
+
+    # flywheel 5.9.1 and the bilateral pair
+    runs = s["runs"]
+    for key in ("M_G20", "S_G20", "M_G50", "S_G50"):
+        m = runs[key]["metrics"]
+        assert m["stable"] and m["vel_err_rms_rad_s"] < 1.0  # rad/s, tracking the 40 rad/s ramp and hold
+        assert runs[key]["sim"]["host_timeouts"] == 0
+    assert abs(runs["bilateral"]["metrics"]["force_sum_Nm"]) < 0.02  # N m: action = reaction at the post
+    log = tmp_path / runs["S_G50"]["metrics"]["log"]
+    assert sum(1 for _ in can.LogReader(str(log))) == runs["S_G50"]["sim"]["bus"]["frames"]
+
+    figures = ["walk_trunk.png", "walk_forces.png", "walk_zmp.png", "velocity.png", "error_current.png",
+               "current_spectrum.png", "bilateral_position.png", "bilateral_force.png", "force_sensing.png"]
+    assert s["figures"] == figures and s["videos"] == ["walk.mp4"]
+    for name in figures + ["report.md"]:
+        assert (tmp_path / name).stat().st_size > 1000, name
+    md = (tmp_path / "report.md").read_text()
+    for part in ("## 3-D biped walking", "### Walk", "## Flywheel, thesis 5.9.1", "## Bilateral pair",
+                 "Video: [walk.mp4](walk.mp4)", "logs/walk.blf"):
+        assert part in md, part
+    assert "acceldrive demo: wrote" in capsys.readouterr().out
+
+
+def test_demo_bad_arguments_are_named(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["demo", "--steps", "0"])
+    assert "--steps: expected 1..40, got 0" in capsys.readouterr().err
+    (tmp_path / "file").write_text("")
+    assert main(["demo", "--quick", "--out", str(tmp_path / "file")]) == 2
+    assert "cannot create it" in capsys.readouterr().err
