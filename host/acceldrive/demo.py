@@ -216,7 +216,8 @@ def _flywheel_and_bilateral(rep, args: argparse.Namespace) -> None:
         fs_t = tr["t_s"]
         fs_rows.append(r)
         print(f"  force sensing {method} {ppr:>6} pulses/rev: reaction noise in motion {1000 * r['reac_noise_moving_Nm']:.2f} mN m, "
-              f"pressing {r['reac_mean_pressing_Nm']:.3f} N m (applied {r['applied_pressing_Nm']:.3f})")
+              f"pressing {1000 * r['reac_noise_pressing_Nm']:.2f} mN m at {r['reac_mean_pressing_Nm']:.3f} N m "
+              f"(applied {r['applied_pressing_Nm']:.3f})")
     rep.plot("force_sensing.png", fs_t, fs_series, "reaction torque estimate [N m]",
              "5.9.2: slave arm moved into its post, reaction torque estimate by velocity method")
     results["bilateral"] = {"metrics": bil_m, "sim": bil.summary}
@@ -241,10 +242,10 @@ def _flywheel_and_bilateral(rep, args: argparse.Namespace) -> None:
     rep.merit("bilateral_position_error_max_rad", bil_m["position_error_max_rad"])
     rep.merit("bilateral_force_sum_Nm", bil_m["force_sum_Nm"])
     rep.section("Force sensing (thesis 5.9.2): reaction torque estimate, slave arm moved into its post")
-    rep.table("Reaction torque estimate", ["method", "pulses/rev", "noise in motion [mN m]", "pressing [N m]",
-                                           "applied [N m]"],
-              [[r["method"], r["pulses_per_rev"], 1000 * r["reac_noise_moving_Nm"], r["reac_mean_pressing_Nm"],
-                r["applied_pressing_Nm"]] for r in fs_rows], key="force_sensing")
+    rep.table("Reaction torque estimate", ["method", "pulses/rev", "noise in motion [mN m]",
+                                           "noise pressing [mN m]", "pressing [N m]", "applied [N m]"],
+              [[r["method"], r["pulses_per_rev"], 1000 * r["reac_noise_moving_Nm"], 1000 * r["reac_noise_pressing_Nm"],
+                r["reac_mean_pressing_Nm"], r["applied_pressing_Nm"]] for r in fs_rows], key="force_sensing")
 
 
 def _steps(text: str) -> int:

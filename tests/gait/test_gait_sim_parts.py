@@ -114,7 +114,7 @@ def _rig_box(height_m=None):
 def test_obstacle_steps_over_the_rig_spanner_and_refuses_a_tall_box_late():
     p = SimWalkOptions().params
     cub = rig_box_cuboid(_rig_box())
-    assert (cub.y_min_m, cub.y_max_m, cub.z_max_m) == pytest.approx((0.815, 0.885, 0.006))  # 0.85 m ahead, 6 mm
+    assert (cub.y_min_m, cub.y_max_m, cub.z_max_m) == pytest.approx((0.85, 0.92, 0.006))  # near face 0.85 m ahead, 6 mm
     sw = StartedWalker(p, 2, np.array([0.0, 0.0, 0.58]))
     c = int(sw.walker_time(8.0)[0] // p.t_cycle_s)  # announced at 8.0 s
     steps, plan = obstacle_steps(p, 0, cub, c)

@@ -113,8 +113,7 @@ def test_terrains_are_where_the_seed_puts_them(client):
     hit = p.rayTest([0.1, 0.3, 1.0], [0.1, 0.3, -1.0], physicsClientId=client)[0]
     assert hit[3][2] == pytest.approx(0.0, abs=1e-6)  # flat before the slope
     p.resetSimulation(physicsClientId=client)
-    PhysicsWorld(load_rig("biped3d"), client)  # Table 2.3 cuboid, 0.006 m high, 0.85 m ahead
-    hit = p.rayTest([0.85, 0.0, 1.0], [0.85, 0.0, -1.0], physicsClientId=client)[0]
-    assert hit[3][2] == pytest.approx(0.006, abs=1e-6)
-    hit = p.rayTest([0.85 + 0.04, 0.0, 1.0], [0.85 + 0.04, 0.0, -1.0], physicsClientId=client)[0]
-    assert hit[3][2] == pytest.approx(0.0, abs=1e-6)  # beyond its 0.07 m depth
+    PhysicsWorld(load_rig("biped3d"), client)  # Table 2.3 cuboid, 0.006 m high, near face 0.85 m ahead
+    for x, z in ((0.845, 0.0), (0.855, 0.006), (0.915, 0.006), (0.925, 0.0)):  # 0.07 m deep from 0.85 m
+        hit = p.rayTest([x, 0.0, 1.0], [x, 0.0, -1.0], physicsClientId=client)[0]
+        assert hit[3][2] == pytest.approx(z, abs=1e-6), x
