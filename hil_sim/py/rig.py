@@ -128,6 +128,9 @@ def _dataclass_from(table: _Table, cls: type, base: Any) -> Any:
 
 
 # ---- the parts of a rig ---------------------------------------------------------------------
+ROTOR_MODELS = ("child_link", "rotor_body")  # [physics] rotor_model: see world.py
+
+
 @dataclass(frozen=True)
 class PhysicsConfig:
     dt_s: float = 1e-4
@@ -136,6 +139,7 @@ class PhysicsConfig:
     max_joint_velocity_rad_s: float = 1000.0  # pybullet caps at 100 rad/s unless raised
     contact_erp: float = 0.2
     friction: float = 0.9  # lateral friction of feet/terrain
+    rotor_model: str = "child_link"  # where the reflected rotor inertia goes (ROTOR_MODELS; world.py doc)
 
 
 @dataclass(frozen=True)
@@ -351,6 +355,7 @@ def load_rig(name_or_path: str | Path, overrides: dict[str, dict[str, float]] | 
         max_joint_velocity_rad_s=ph_t.num("max_joint_velocity_rad_s", 1000.0, lo=0.0, lo_open=True),
         contact_erp=ph_t.num("contact_erp", 0.2, lo=0.0, hi=1.0),
         friction=ph_t.num("friction", 0.9, lo=0.0),
+        rotor_model=ph_t.str("rotor_model", "child_link", choices=ROTOR_MODELS),
     )
     ph_t.finish()
 
