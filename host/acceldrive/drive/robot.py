@@ -171,28 +171,11 @@ def robot_from_dict(doc: dict, where: str = "<robot>") -> RobotDescription:
     seen_nodes: set[tuple[str, int]] = set()
     seen_slots: set[tuple[str, int, int]] = set()
     for k, j in enumerate(jl):
-        w = f"{where} joint #{k + 1}"
-        if not isinstance(j, dict):
-            raise RobotError(f"{w}: must be a table")
-        unknown = set(j) - _JOINT_KEYS
-        if unknown:
-            raise RobotError(f"{w}: unknown keys {sorted(unknown)}")
-        jname = str(j.get("name", ""))
-        if not jname:
-            raise RobotError(f"{w}: missing key 'name'")
-        w = f"{where} joint {jname!r}"
+        jname, w = _entry_name(j, "joint", k, where, _JOINT_KEYS)
         if jname in seen_names:
             raise RobotError(f"{w}: joint name used twice")
         seen_names.add(jname)
-        bus = str(j.get("bus", next(iter(buses))))
-        if bus not in buses:
-            raise RobotError(f"{w}: bus {bus!r} is not declared; buses: {sorted(buses)}")
-        node = _num(j, "node", w, integer=True)
-        if not 0 <= node <= PROTOCOL.node_mask:
-            raise RobotError(f"{w}: node {node} outside 0..{PROTOCOL.node_mask}")
-        if (bus, node) in seen_nodes:
-            raise RobotError(f"{w}: node {node} on bus {bus!r} used twice")
-        seen_nodes.add((bus, node))
+        bus, node = _bus_node(j, w, buses, seen_nodes)
         gear = _num(j, "gear_ratio", w, 1.0)
         cpr = _num(j, "counts_per_rev", w, integer=True)
         if gear <= 0 or cpr < 4:
@@ -228,6 +211,34 @@ def robot_from_dict(doc: dict, where: str = "<robot>") -> RobotDescription:
                             sensors)
 
 
+def _entry_name(t, kind: str, k: int, where: str, keys: set[str]) -> tuple[str, str]:
+    """(name, where-prefix naming it) of the k-th [[kind]] table: a table, known keys only, a name."""
+    w = f"{where} {kind} #{k + 1}"
+    if not isinstance(t, dict):
+        raise RobotError(f"{w}: must be a table")
+    unknown = set(t) - keys
+    if unknown:
+        raise RobotError(f"{w}: unknown keys {sorted(unknown)}")
+    name = str(t.get("name", ""))
+    if not name:
+        raise RobotError(f"{w}: missing key 'name'")
+    return name, f"{where} {kind} {name!r}"
+
+
+def _bus_node(t, w: str, buses: dict[str, BusSpec], seen_nodes: set[tuple[str, int]]) -> tuple[str, int]:
+    """A joint's or sensor's (bus, node): the bus declared, the node in range and not yet used on that bus."""
+    bus = str(t.get("bus", next(iter(buses))))
+    if bus not in buses:
+        raise RobotError(f"{w}: bus {bus!r} is not declared; buses: {sorted(buses)}")
+    node = _num(t, "node", w, integer=True)
+    if not 0 <= node <= PROTOCOL.node_mask:
+        raise RobotError(f"{w}: node {node} outside 0..{PROTOCOL.node_mask}")
+    if (bus, node) in seen_nodes:
+        raise RobotError(f"{w}: node {node} on bus {bus!r} used twice")
+    seen_nodes.add((bus, node))
+    return bus, node
+
+
 def _sensors(sl, where: str, buses: dict[str, BusSpec], seen_nodes: set[tuple[str, int]],
              joint_names: set[str]) -> tuple[SensorSpec, ...]:
     """The [[sensor]] tables; nodes unique per bus together with the drives', names unique."""
@@ -236,31 +247,14 @@ def _sensors(sl, where: str, buses: dict[str, BusSpec], seen_nodes: set[tuple[st
     out = []
     names: set[str] = set()
     for k, s in enumerate(sl):
-        w = f"{where} sensor #{k + 1}"
-        if not isinstance(s, dict):
-            raise RobotError(f"{w}: must be a table")
-        unknown = set(s) - _SENSOR_KEYS
-        if unknown:
-            raise RobotError(f"{w}: unknown keys {sorted(unknown)}")
-        sname = str(s.get("name", ""))
-        if not sname:
-            raise RobotError(f"{w}: missing key 'name'")
-        w = f"{where} sensor {sname!r}"
+        sname, w = _entry_name(s, "sensor", k, where, _SENSOR_KEYS)
         if sname in names or sname in joint_names:
             raise RobotError(f"{w}: name used twice (sensor and joint names share one namespace)")
         names.add(sname)
         kind = s.get("kind")
         if kind not in SENSOR_KINDS:
             raise RobotError(f"{w}: kind must be one of {sorted(SENSOR_KINDS)}, got {kind!r}")
-        bus = str(s.get("bus", next(iter(buses))))
-        if bus not in buses:
-            raise RobotError(f"{w}: bus {bus!r} is not declared; buses: {sorted(buses)}")
-        node = _num(s, "node", w, integer=True)
-        if not 0 <= node <= PROTOCOL.node_mask:
-            raise RobotError(f"{w}: node {node} outside 0..{PROTOCOL.node_mask}")
-        if (bus, node) in seen_nodes:
-            raise RobotError(f"{w}: node {node} on bus {bus!r} used twice")
-        seen_nodes.add((bus, node))
+        bus, node = _bus_node(s, w, buses, seen_nodes)
         if kind == "force":
             points = _num(s, "points", w, FORCE_POINTS_MAX, integer=True)
             if not 1 <= points <= FORCE_POINTS_MAX:
