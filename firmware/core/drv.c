@@ -362,6 +362,12 @@ void drv_fast_isr(drv_t *d)
 /* ---- frames out ------------------------------------------------------------ */
 static void drv_tx(drv_t *d, uint16_t base, const uint8_t *data, uint8_t len, uint8_t flags)
 {
+    if (drv_config(d)->fb_form == 1u) {
+        /* FbFd means an FD bus: there every frame goes FD with bit-rate switch (the DBC allows it for frames
+         * of 8 bytes or less), so acks, heartbeats and parameter answers take about a quarter of their
+         * classic bus time (10 CommandAcks: 1.25 ms classic at 1 Mbit/s, 0.35 ms FD at 8 Mbit/s). */
+        flags |= AD_PORT_CAN_FD | AD_PORT_CAN_BRS;
+    }
     if (ad_port_can_tx(d->port, ad_id_make(base, d->node_id), data, len, flags) != 0) {
         d->cnt.bus_err++;
     }
@@ -481,6 +487,12 @@ void drv_poll(drv_t *d)
         d->boot_pending = false;
         drv_send_identity(d, now);
         drv_send_heartbeat(d, now);
+        /* Later periodic frames take a slot of their period by node id. Drives powered together would
+         * otherwise send them all at once: 10 drives' Identity + Heartbeat are 2.5 ms of classic frames at
+         * 1 Mbit/s, which push a loaded bus's Sync and feedback past the host's deadline for 8 cycles. */
+        uint32_t slot = (uint32_t)(d->node_id & 15u);
+        d->last_hb_us = now - slot * (DRV_HEARTBEAT_PERIOD_US / 16u);
+        d->last_id_us = now - slot * (DRV_IDENTITY_PERIOD_US / 16u) - DRV_IDENTITY_PERIOD_US / 32u;
         return;
     }
     if ((uint32_t)(now - d->last_hb_us) >= DRV_HEARTBEAT_PERIOD_US) {

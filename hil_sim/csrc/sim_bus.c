@@ -1,9 +1,11 @@
 /* sim_bus.c: the emulated CAN bus of hil_sim/py/bus.py in C, fed by the drives directly.
  *
- * Same model as bus.py (read its docstring): one FIFO transmit queue per node
- * (tx_queue_frames, a frame to a full queue is dropped and counted); when the
- * bus is idle the heads whose submission time has come contend and the lowest
- * identifier wins (ties: lowest node index); the winner occupies the bus for
+ * Same model as bus.py (read its docstring): one transmit queue per node
+ * (tx_queue_frames, a frame to a full queue is dropped and counted) offering
+ * its lowest identifier (fifo[node] = 0, FDCAN Tx queue mode) or its oldest
+ * frame (fifo[node] = 1, the host adapter); when the bus is idle the offered
+ * frames whose submission time has come contend and the lowest identifier wins
+ * (ties: lowest node index); the winner occupies the bus for
  * its bit count (actual stuffing, canbits.py: classic base frame with CRC-15,
  * FD with dynamic stuffing up to the data end and fixed stuff bits in the
  * stuff count and CRC, bit-rate switch) times the bit times; delivery at its
@@ -213,20 +215,26 @@ int simb_advance(simb_bus_t *b, int64_t t_end_ns)
             break;
         }
         int winner = -1;
+        uint32_t win_k = 0u; /* position of the winner in its node's queue */
         uint32_t best = 0x800u;
         for (uint32_t i = 0; i < b->n_nodes; ++i) {
-            if (b->q_len[i]) {
-                const simb_frame_t *h = &b->q[i][b->q_head[i]];
-                if (h->submit_ns <= start && h->id < best) {
+            const uint32_t n_offer = b->fifo[i] ? (b->q_len[i] ? 1u : 0u) : b->q_len[i];
+            for (uint32_t k = 0; k < n_offer; ++k) {
+                const simb_frame_t *h = &b->q[i][(b->q_head[i] + k) % SIMB_QCAP];
+                if (h->submit_ns > start) {
+                    break; /* submission times rise along a queue */
+                }
+                if (h->id < best) {
                     best = h->id;
                     winner = (int)i;
+                    win_k = k;
                 }
             }
         }
         if (winner < 0) {
             return -4; /* cannot happen: the earliest head is due by `start` */
         }
-        const simb_frame_t *f = &b->q[winner][b->q_head[winner]];
+        const simb_frame_t *f = &b->q[winner][(b->q_head[winner] + win_k) % SIMB_QCAP];
         const uint32_t fd = b->fd && (f->flags & 1u);
         const uint32_t brs = fd && (f->flags & 2u);
         const int64_t dur = simb_duration_ns(b, f->id, f->data, f->len, fd, brs);
@@ -244,6 +252,9 @@ int simb_advance(simb_bus_t *b, int64_t t_end_ns)
         r->flags = f->flags;
         memcpy(r->data, f->data, f->len);
         b->has_flight = 1u;
+        for (uint32_t k = win_k; k > 0u; --k) { /* close the gap: the frames before it move up one */
+            b->q[winner][(b->q_head[winner] + k) % SIMB_QCAP] = b->q[winner][(b->q_head[winner] + k - 1u) % SIMB_QCAP];
+        }
         b->q_head[winner] = (b->q_head[winner] + 1u) % SIMB_QCAP;
         b->q_len[winner]--;
         b->queued--;

@@ -90,6 +90,8 @@ typedef struct {
     uint32_t queued;
     uint32_t has_flight;
     simb_rec_t flight;
+    uint8_t fifo[SIMB_MAX_NODES]; /* 1: the node sends in submission order (the host adapter); 0: its
+                                   * lowest id first (FDCAN Tx queue mode, the drives' and boards') */
     uint32_t q_head[SIMB_MAX_NODES];
     uint32_t q_len[SIMB_MAX_NODES];
     simb_frame_t q[SIMB_MAX_NODES][SIMB_QCAP];

@@ -2,12 +2,17 @@
 
 Model (one bus segment, all nodes see every frame):
 
-* Every node (the host adapter, each drive) owns a FIFO transmit queue of
+* Every node (the host adapter, each drive) owns a transmit queue of
   ``tx_queue_frames`` frames; a frame submitted to a full queue is dropped and
   counted (``dropped_tx_full``), as a controller whose buffers are full refuses
   a frame.
-* When the bus is idle, the frames at the heads of the queues whose submission
-  time has come contend; the lowest identifier wins (ISO 11898-1 bitwise
+* Each node offers one frame to arbitration: with ``tx_order = "priority"`` (the
+  default) a drive or sensor board offers its lowest identifier, as the FDCAN's
+  Tx queue mode does (the stm32g4 port configures it: a drive's feedback never
+  waits behind its own heartbeat); ``"fifo"`` offers its oldest frame (Tx FIFO
+  mode). The host adapter and nodes in ``fifo_nodes`` always send in order.
+* When the bus is idle, the offered frames whose submission time has come
+  contend; the lowest identifier wins (ISO 11898-1 bitwise
   arbitration; ties cannot happen on a correct bus and are broken by node
   order). The winner occupies the bus for its bit count (canbits) times the bit
   time; the next arbitration starts when it ends (the intermission is counted
@@ -43,6 +48,7 @@ from acceldrive.sim.canbits import Stuffing, bit_time_ns, fd_actual_bits, frame_
 
 
 _NEVER = 1 << 62
+TX_ORDERS = ("priority", "fifo")
 
 
 class BusMode(enum.Enum):
@@ -59,8 +65,11 @@ class BusConfig:
     data_bps: int = 5_000_000  # FD data phase; ignored on classic
     stuffing: Stuffing = Stuffing.ACTUAL
     tx_queue_frames: int = 32  # per node
+    tx_order: str = "priority"  # what a drive's or board's queue offers: "priority" (lowest id) or "fifo"
 
     def __post_init__(self) -> None:
+        if self.tx_order not in TX_ORDERS:
+            raise ValueError(f"tx_order must be one of {list(TX_ORDERS)}, got {self.tx_order!r}")
         bit_time_ns(self.nominal_bps)
         if self.mode is BusMode.FD:
             bit_time_ns(self.data_bps)
@@ -100,8 +109,10 @@ FrameFilter = Callable[[Delivery], list[Delivery]]
 class CanBusModel:
     """Arbitration and timing of one emulated bus."""
 
-    def __init__(self, config: BusConfig, n_nodes: int) -> None:
+    def __init__(self, config: BusConfig, n_nodes: int, fifo_nodes: frozenset[int] = frozenset()) -> None:
         self.config = config
+        # nodes whose queue offers its oldest frame (module doc); the others offer their lowest id
+        self._fifo = frozenset(range(n_nodes)) if config.tx_order == "fifo" else frozenset(fifo_nodes)
         self._nominal_ns = bit_time_ns(config.nominal_bps)
         self._data_ns = bit_time_ns(config.data_bps) if config.mode is BusMode.FD else self._nominal_ns
         self._queues: list[collections.deque[tuple[int, can.Message]]] = [collections.deque() for _ in range(n_nodes)]
@@ -176,13 +187,23 @@ class CanBusModel:
             if start >= t_end_ns:
                 break
             winner = -1
+            win_k = 0
             best_id = 0x800
+            fifo = self._fifo
             for i in self._busy_nodes:
-                head = queues[i][0]
-                if head[0] <= start and head[1].arbitration_id < best_id:
-                    best_id = head[1].arbitration_id
-                    winner = i
-            submit_ns, msg = queues[winner].popleft()
+                q = queues[i]
+                for k in range(1 if i in fifo else len(q)):
+                    t_sub, m = q[k]
+                    if t_sub > start:
+                        break  # submission times rise along a queue
+                    if m.arbitration_id < best_id:
+                        best_id, winner, win_k = m.arbitration_id, i, k
+            q = queues[winner]
+            if win_k:
+                submit_ns, msg = q[win_k]
+                del q[win_k]
+            else:
+                submit_ns, msg = q.popleft()
             self._queued -= 1
             if not queues[winner]:
                 self._busy_nodes.discard(winner)

@@ -201,6 +201,8 @@ class CBus:
         b.n_drives = n_drives
         b.host_node = host_node
         b.qcap = config.tx_queue_frames
+        for i in range(n_nodes):  # bus.py's rule: the host adapter and the foreign node send in order
+            b.fifo[i] = 1 if (config.tx_order == "fifo" or i in (host_node, host_node + 1)) else 0
         self._fd = config.mode is BusMode.FD
         b.fd = 1 if self._fd else 0
         b.nominal_ns = bit_time_ns(config.nominal_bps)

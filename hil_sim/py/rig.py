@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from acceldrive.protocol import PARAMS, REF_FORMS
-from acceldrive.sim.bus import BusConfig, BusMode
+from acceldrive.sim.bus import TX_ORDERS, BusConfig, BusMode
 from acceldrive.sim.canbits import Stuffing
 from acceldrive.sim.encoder import EncoderParams
 from acceldrive.sim.motor import MotorParams
@@ -374,6 +374,7 @@ def load_rig(name_or_path: str | Path, overrides: dict[str, dict[str, float]] | 
             data_bps=bus_t.num("data_bps", 5_000_000, integer=True, lo=1),
             stuffing=Stuffing(bus_t.str("stuffing", "actual", choices=("actual", "worst"))),
             tx_queue_frames=bus_t.num("tx_queue_frames", 32, integer=True, lo=1),
+            tx_order=bus_t.str("tx_order", "priority", choices=TX_ORDERS),
         )
     except ValueError as exc:
         if isinstance(exc, RigError):

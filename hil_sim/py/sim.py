@@ -205,9 +205,9 @@ class Simulator:
             self.motors.i_A = self.plant.i_A  # views the C writes every step (traces read them)
             self.motors.tau_motor_Nm = self.plant.tau_motor_Nm
             self.motors.tau_joint_Nm = self.plant.tau_joint_Nm
-        self.bus = CanBusModel(rig.bus, n_bus)
         self.host_node = n  # bus node index of the host adapter
         self.foreign_node = n + 1  # a third party on the bus (fault inject_frame)
+        self.bus = CanBusModel(rig.bus, n_bus, fifo_nodes=frozenset((self.host_node, self.foreign_node)))
         self._inject = [f for f in self.faults.faults if f.kind == "inject_frame"]
         dt_s = rig.physics.dt_s
         self._fault_steps = [(f, int(round(f.start_s / dt_s)), int(round((f.start_s + f.duration_s) / dt_s)))

@@ -308,35 +308,46 @@ class _SensorModel:
         if len(pts) == 2:
             (ax, ay), (bx, by) = pts
             self._seg = (ax, ay, bx - ax, by - ay, 1.0 / ((bx - ax) ** 2 + (by - ay) ** 2))
+        if len(pts) == 4:
+            self._inv_x, self._inv_y = 1.0 / (self.xmax - self.xmin), 1.0 / (self.ymax - self.ymin)
+        else:
+            self._inv_x = self._inv_y = 0.0
         # corner i takes sx (or 1 - sx) along x and sy (or 1 - sy) along y
         self._corner = [(px == self.xmax, py == self.ymax) for px, py in pts]
 
     def share(self, contacts, pose) -> list[float]:
         """The contact points' normal forces shared out to the sensor points; ``pose``: the link frame's
-        (position, quaternion) in the world (None without contacts)."""
-        out = [0.0] * len(self.pts)
+        (position, quaternion) in the world (None without contacts). The weights are inlined (one point: all;
+        two: linear along the segment; four: bilinear over the rectangle), as this runs for every contact of
+        every board each host cycle."""
+        n = len(self.pts)
+        out = [0.0] * n
         if not contacts:
             return out
         (ox, oy, oz), r = pose[0], p.getMatrixFromQuaternion(pose[1])  # r: row-major, columns = link axes
+        r0, r1, r3, r4, r6, r7 = r[0], r[1], r[3], r[4], r[6], r[7]
+        xmin, ymin, inv_x, inv_y = self.xmin, self.ymin, self._inv_x, self._inv_y
         for cp in contacts:
             fn = cp[9]
             if fn <= 0:
                 continue
-            dx, dy, dz = cp[5][0] - ox, cp[5][1] - oy, cp[5][2] - oz
-            x = r[0] * dx + r[3] * dy + r[6] * dz  # R^T d: the contact point in the link frame
-            y = r[1] * dx + r[4] * dy + r[7] * dz
-            for i, w in enumerate(self._weights(x, y)):
-                out[i] += fn * w
+            c = cp[5]
+            dx, dy, dz = c[0] - ox, c[1] - oy, c[2] - oz
+            x = r0 * dx + r3 * dy + r6 * dz  # R^T d: the contact point in the link frame
+            y = r1 * dx + r4 * dy + r7 * dz
+            if n == 1:
+                out[0] += fn
+            elif n == 2:
+                ax, ay, sdx, sdy, inv = self._seg
+                s = ((x - ax) * sdx + (y - ay) * sdy) * inv
+                s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s
+                out[0] += fn * (1.0 - s)
+                out[1] += fn * s
+            else:
+                sx = (x - xmin) * inv_x
+                sx = 0.0 if sx < 0.0 else 1.0 if sx > 1.0 else sx
+                sy = (y - ymin) * inv_y
+                sy = 0.0 if sy < 0.0 else 1.0 if sy > 1.0 else sy
+                for i, (hx, hy) in enumerate(self._corner):
+                    out[i] += fn * ((sx if hx else 1.0 - sx) * (sy if hy else 1.0 - sy))
         return out
-
-    def _weights(self, x: float, y: float) -> list[float]:
-        n = len(self.pts)
-        if n == 1:
-            return [1.0]
-        if n == 2:
-            ax, ay, dx, dy, inv = self._seg
-            s = min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) * inv))
-            return [1.0 - s, s]
-        sx = min(1.0, max(0.0, (x - self.xmin) / (self.xmax - self.xmin)))
-        sy = min(1.0, max(0.0, (y - self.ymin) / (self.ymax - self.ymin)))
-        return [(sx if hx else 1.0 - sx) * (sy if hy else 1.0 - sy) for hx, hy in self._corner]

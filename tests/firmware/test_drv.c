@@ -535,7 +535,33 @@ static void test_copied_drive(void)
     AD_CHECK_EQ_INT(copy.state, AD_DRIVE_STATE_IDLE);
 }
 
+/* Time of the first periodic frame with base id `base` after boot, us, for a drive of node `node`. */
+static uint32_t first_periodic_us(uint8_t node, uint16_t base)
+{
+    boot();
+    drv.node_id = node; /* as if stored: the slot is taken at the first poll after boot */
+    tick(1);
+    uint32_t t0 = port.t_us;
+    uint32_t before = port.n_tx;
+    while (fake_count(&port, base, before) == 0u && port.t_us - t0 < 2000000u) {
+        tick(1);
+    }
+    return port.t_us - t0;
+}
+
+static void test_periodic_frames_spread_by_node(void)
+{
+    /* slot k of 16 comes k/16 of the period early: node 1 at 93.75 ms, node 9 at 43.75 ms (+-1 tick) */
+    uint32_t hb1 = first_periodic_us(1u, AD_MSG_HEARTBEAT_BASE);
+    uint32_t hb9 = first_periodic_us(9u, AD_MSG_HEARTBEAT_BASE);
+    AD_CHECK(hb1 >= 93700u && hb1 <= 93900u);
+    AD_CHECK(hb9 >= 43700u && hb9 <= 43900u);
+    /* Identity: half a slot off the Heartbeat's phase, node 1 at 906.25 ms */
+    uint32_t id1 = first_periodic_us(1u, AD_MSG_IDENTITY_BASE);
+    AD_CHECK(id1 >= 906200u && id1 <= 906400u);
+}
+
 AD_TEST_MAIN(test_boot_and_enable(), test_reference_to_current(), test_reference_rejection(), test_watchdog(),
              test_current_clamp(), test_multirate_hold(), test_params(), test_malformed(),
              test_multirate_observer(), test_lost_references(), test_capacity(),
-             test_copied_drive())
+             test_copied_drive(), test_periodic_frames_spread_by_node())

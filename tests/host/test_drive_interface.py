@@ -471,3 +471,19 @@ def test_lockstep_run_refuses_bad_setups_before_enabling():
     with pytest.raises(VersionMismatch, match="firmware .* older than 99.0.0"):  # raised in the start-up thread
         run_lockstep(rig, lambda st: enabled.append(st) or np.zeros(1), 10, robot=replace(robot, firmware_min=(99, 0, 0)))
     assert enabled == []  # the controller never ran
+
+
+def test_a_fault_in_a_lockstep_run_stops_it_instead_of_waiting_for_the_disable_answers():
+    """Fault policy 'stop' inside the simulator's thread: the Disable goes out and DriveFault is raised at once.
+    (It used to wait for the CommandAcks, which the parked simulator could never send: the run hung and
+    its start-up batches filled memory.) FbFd of the wheel's drive lost from 0.3 s: 3 missing cycles."""
+    from acceldrive.drive import DriveFault
+    from acceldrive.drive.simrig import run_lockstep
+    from acceldrive.protocol import PROTOCOL
+    from acceldrive.sim.faults import Fault, FaultSchedule
+
+    seen = []
+    loss = Fault("frame_loss", 0.3, 0.05, ids=(PROTOCOL.frame_id("FbFd", 1),))
+    with pytest.raises(DriveFault, match=r"drive fault on \['wheel_joint'\]"):
+        run_lockstep("flywheel", lambda st: seen.append(st.t_s) or np.zeros(1), 1000, faults=FaultSchedule([loss]))
+    assert 0.1 < seen[-1] < 0.3  # s since enable: stopped within a few cycles of the loss, long before 1000

@@ -148,6 +148,27 @@ def test_arbitration_lowest_id_first_and_back_to_back():
     assert out[0].start_ns == 0 and out[1].start_ns == out[0].t_ns and out[2].start_ns == out[1].t_ns
 
 
+@pytest.mark.parametrize("order", ["priority", "fifo"])
+def test_a_nodes_queue_offers_its_lowest_id_or_its_oldest_frame(order):
+    """Drive 0 queued its Heartbeat (0x281) before its FbFd (0x141); drive 1 has an FbFd (0x142); node 2, the
+    host adapter, queued a Command (0x0C1) before a Sync (0x000). Tx queue mode (priority): drive 0's FbFd goes
+    first, then drive 1's, its own Heartbeat last; Tx FIFO mode: drive 0's FbFd waits behind its Heartbeat,
+    which loses to drive 1's FbFd. The host adapter always sends in order."""
+    bus = CanBusModel(BusConfig(mode=BusMode.CLASSIC, tx_order=order), 3, fifo_nodes=frozenset({2}))
+    for node, cid in ((0, 0x281), (0, 0x141), (1, 0x142), (2, 0x0C1), (2, 0x000)):
+        bus.submit(node, can.Message(arbitration_id=cid, data=bytes(8), is_extended_id=False), 0)
+    out = [d.msg.arbitration_id for d in bus.advance(10_000_000)]
+    if order == "priority":
+        assert out == [0x0C1, 0x000, 0x141, 0x142, 0x281]
+    else:
+        assert out == [0x0C1, 0x000, 0x142, 0x281, 0x141]
+
+
+def test_tx_order_is_checked():
+    with pytest.raises(ValueError, match="tx_order"):
+        BusConfig(tx_order="lifo")
+
+
 def test_a_frame_submitted_while_the_bus_is_busy_waits_even_with_a_lower_id():
     bus = CanBusModel(BusConfig(mode=BusMode.CLASSIC), 2)
     bus.submit(0, can.Message(arbitration_id=0x300, data=bytes(8), is_extended_id=False), 0)

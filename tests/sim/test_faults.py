@@ -64,7 +64,9 @@ def test_silent_host_leaves_the_drive_in_its_safe_action_visible_in_the_log(tmp_
         if m.arbitration_id == PROTOCOL.frame_id("Heartbeat", 1):
             v = PROTOCOL.decode_frame(m).values
             states.append((m.timestamp, int(v["DriveState"]), int(v["CntWatchdog"])))
-    assert [s for ts, s, _ in states if 0.05 < ts < 0.3] == [2, 2]  # Enabled (heartbeats at 0.1, 0.2 s)
+    # Enabled: node 1's heartbeats at 0.094, 0.194, 0.294 s (its slot, 1/16 of the period early: drv.c)
+    assert [round(ts, 3) for ts, _, _ in states if 0.05 < ts < 0.3] == pytest.approx([0.094, 0.194, 0.294], abs=0.001)
+    assert [s for ts, s, _ in states if 0.05 < ts < 0.3] == [2, 2, 2]
     assert any(s == 4 and w == 1 for ts, s, w in states if 0.3 < ts < 0.5)  # SafeStop, one watchdog expiry
     fb = [m.timestamp for m in can.LogReader(str(log)) if m.arbitration_id == PROTOCOL.frame_id("FbFd", 1)]
     assert max(fb) < 0.3005  # the last feedback answers the last Sync heard

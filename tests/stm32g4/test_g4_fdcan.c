@@ -36,6 +36,11 @@ static void test_init_registers(void)
     AD_CHECK_EQ_INT(RAMW(0x004), (1u << 27) | (0x300u << 16) | 0x31Fu);
     AD_CHECK_EQ_INT(RAMW(0x008), 0u);
     AD_CHECK_EQ_INT(FDCAN1_RXGFC, (2u << 16) | (2u << 4) | (2u << 2) | 2u | 1u);
+    AD_CHECK_EQ_INT(FDCAN1_TXBC, 1u << 24); /* TFQM: Tx queue, lowest id first */
+    FDCAN1_TXBRP = 4u;                      /* buffer 2 pending */
+    AD_CHECK(!g4_fdcan_tx_idle());
+    FDCAN1_TXBRP = 0u;
+    AD_CHECK(g4_fdcan_tx_idle());
     const g4_fdcan_stats_t *s = g4_fdcan_stats();
     AD_CHECK_EQ_INT(s->nom.brp * (1u + s->nom.seg1 + s->nom.seg2), 170u);
     AD_CHECK_EQ_INT(s->data.brp * (1u + s->data.seg1 + s->data.seg2), 34u);

@@ -88,7 +88,9 @@ int g4_fdcan_init(const g4_fdcan_config_t *cfg)
     }
     FDCAN1_RXGFC = AD_VAL(FDCAN_RXGFC_LSS, n) | AD_VAL(FDCAN_RXGFC_LSE, 0u) | AD_VAL(FDCAN_RXGFC_ANFS, 2u) |
                    AD_VAL(FDCAN_RXGFC_ANFE, 2u) | AD_MSK(FDCAN_RXGFC_RRFS) | AD_MSK(FDCAN_RXGFC_RRFE);
-    FDCAN1_TXBC = 0u; /* Tx FIFO mode */
+    /* Tx queue mode: the pending buffer with the lowest id goes first (RM0440 FDCAN, TXBC.TFQM), so a
+     * drive's feedback never waits behind its own heartbeat or parameter answer on a loaded bus. */
+    FDCAN1_TXBC = AD_MSK(FDCAN_TXBC_TFQM);
     FDCAN1_IE = 0u;   /* polled */
     FDCAN1_CCCR &= ~AD_MSK(FDCAN_CCCR_INIT);
     if (!wait_cccr(AD_MSK(FDCAN_CCCR_INIT), 0u))
@@ -186,7 +188,7 @@ void g4_fdcan_poll(uint32_t now_us)
 
 bool g4_fdcan_tx_idle(void)
 {
-    return AD_GET(FDCAN_TXFQS_TFFL, FDCAN1_TXFQS) == 3u;
+    return AD_GET(FDCAN_TXBRP_TRP, FDCAN1_TXBRP) == 0u; /* TXFQS.TFFL reads 0 in Tx queue mode */
 }
 
 const g4_fdcan_stats_t *g4_fdcan_stats(void)

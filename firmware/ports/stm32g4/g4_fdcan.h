@@ -2,8 +2,8 @@
  *
  * Kernel clock PCLK1 = 170 MHz, no divider. Bit timing from g4_can_timing()
  * (1 Mbit/s nominal with 1, 2 or 5 Mbit/s data phase). Rx FIFO 0 (3 elements,
- * blocking: a frame arriving while it is full is lost and counted), Tx FIFO
- * (3 elements). Acceptance: up to 8 standard-id ranges, everything else,
+ * blocking: a frame arriving while it is full is lost and counted), Tx queue
+ * (3 elements, the lowest id pending is sent first). Acceptance: up to 8 standard-id ranges, everything else,
  * extended and remote frames are rejected in hardware. Bus-off: the
  * controller stops (CCCR.INIT set by hardware); g4_fdcan_poll() counts it and,
  * after holdoff_us, clears INIT so the controller rejoins after 128 x 11

@@ -276,6 +276,10 @@ class DriveInterface:
         self.missing_limit = int(missing_limit)
         self.sensor_missing_limit = self.missing_limit if sensor_missing_limit is None else int(sensor_missing_limit)
         self.reply_timeout_s = float(reply_timeout_s)
+        # True while a lockstep simulator runs this host inside its own step (acceldrive.drive.simrig): nothing
+        # arrives until the call returns, so a wait for an answer (e.g. the Disable of fault policy 'stop')
+        # sends its frames and returns at once instead of waiting forever; later cycles read the answers.
+        self.replies_after_return = False
         n = len(robot.joints)
         self.n = n
         self.info = [DriveInfo(j.name, j.node, j.bus) for j in robot.joints]
@@ -379,6 +383,8 @@ class DriveInterface:
     def _await(self, bus: str, until_s: float, want: Callable):
         """Wait for an answer; with ``sync_ref_wait`` keep closing batches (a lockstep simulator moves
         one cycle per SYNC, and answers come a cycle later), else just listen."""
+        if self.replies_after_return:
+            return None
         if not self.lockstep:
             return self._drain(bus, until_s, want)
         while True:

@@ -261,6 +261,7 @@ def run_lockstep(rig, controller: Controller, n_cycles: int, *, robot: RobotDesc
             bus.inline = True
             st["startup_cycles"] = sim.host_cycles
             di.set_clock(_SimClock(sim))
+            di.replies_after_return = True
             di.begin_cycle()
 
         def host_refs_step() -> None:
