@@ -6,8 +6,11 @@ parameters. ``[defaults.motor]``, ``[defaults.encoder]`` and ``[defaults.drive]`
 fill every joint's tables; a joint's own tables override them. Drive
 parameters use the names of protocol/params.toml and are checked against its
 limits. Optional lists: ``[[force_sensor]]`` (contact force at sole corners,
-heel/toe), ``[[terrain]]`` (plane, slope, box), ``[[external_force]]`` (scripted
-forces, e.g. an operator's hand) and ``[[impulse]]`` (short pushes).
+heel/toe), ``[[contact]]`` (a compliant contact surface on a link: ``link``,
+``stiffness_N_m``, ``damping_N_s_m``, e.g. a sole's rubber pad; pybullet's
+contactStiffness/contactDamping, per contact point; links without one keep
+pybullet's rigid contact), ``[[terrain]]`` (plane, slope, box), ``[[external_force]]``
+(scripted forces, e.g. an operator's hand) and ``[[impulse]]`` (short pushes).
 
 Every error names the file and the field: ``RigError: flywheel.toml: joint[0].motor.kt_Nm_A:
 expected a number > 0, got -1``. The URDF is parsed here first (XML position of
@@ -155,6 +158,13 @@ class JointConfig:
 
 
 @dataclass(frozen=True)
+class ContactConfig:
+    link: str  # URDF link name
+    stiffness_N_m: float  # per contact point
+    damping_N_s_m: float
+
+
+@dataclass(frozen=True)
 class ForceSensorConfig:
     name: str
     link: str
@@ -219,6 +229,7 @@ class Rig:
     bus: BusConfig
     joints: tuple[JointConfig, ...]
     force_sensors: tuple[ForceSensorConfig, ...] = ()
+    contacts: tuple[ContactConfig, ...] = ()
     terrain: tuple[TerrainConfig, ...] = ()
     external_forces: tuple[ExternalForceConfig, ...] = ()
     impulses: tuple[ImpulseConfig, ...] = ()
@@ -474,6 +485,16 @@ def load_rig(name_or_path: str | Path, overrides: dict[str, dict[str, float]] | 
         node = _sensor_node(st, nodes)
         sensors.append(ForceSensorConfig(st.str("name"), link, points, tuple(str(x) for x in labels), node))
         st.finish()
+    contacts = []
+    for ct in top.items("contact"):
+        link = ct.str("link")
+        if link not in urdf.links:
+            raise RigError(f"{ct.where('link')}: {link!r} is not a link of {urdf_path.name}")
+        if link in (c.link for c in contacts):
+            raise RigError(f"{ct.where('link')}: {link!r} has a [[contact]] already")
+        contacts.append(ContactConfig(link, ct.num("stiffness_N_m", lo=0.0, lo_open=True),
+                                      ct.num("damping_N_s_m", lo=0.0)))
+        ct.finish()
     imu = None
     if "imu" in top.data:
         it = top.sub("imu")
@@ -530,7 +551,7 @@ def load_rig(name_or_path: str | Path, overrides: dict[str, dict[str, float]] | 
     top.finish()
     return Rig(name=name, toml_path=path, urdf_path=urdf_path, fixed_base=fixed_base, base_position_m=base_pos,
                base_rpy_rad=base_rpy, physics=physics, host_period_s=host_period_s, bus=bus, joints=tuple(final),
-               force_sensors=tuple(sensors), terrain=tuple(terrain), external_forces=tuple(forces),
+               force_sensors=tuple(sensors), contacts=tuple(contacts), terrain=tuple(terrain), external_forces=tuple(forces),
                impulses=tuple(impulses), imu=imu, seed=seed, doc=docstr, extra=extra)
 
 

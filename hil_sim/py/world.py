@@ -100,6 +100,9 @@ class PhysicsWorld:
             p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
                              lateralFriction=ph.friction, maxJointVelocity=ph.max_joint_velocity_rad_s,
                              physicsClientId=c)
+        for ct in rig.contacts:  # compliant surfaces (rig.py [[contact]]); the others stay rigid
+            p.changeDynamics(self.body, self.link_index[ct.link], contactStiffness=ct.stiffness_N_m,
+                             contactDamping=ct.damping_N_s_m, physicsClientId=c)
         all_joints = list(range(n))
         p.setJointMotorControlArray(self.body, all_joints, p.VELOCITY_CONTROL, forces=[0.0] * n, physicsClientId=c)
         self.driven = [self.joint_index[j.name] for j in rig.joints]

@@ -104,3 +104,51 @@ def test_biped2d_stands_on_heel_and_toe_in_the_sagittal_plane():
     heel, toe = forces[settled][:, 0::2].sum(), forces[settled][:, 1::2].sum()
     assert heel > 0 and toe > 0  # both sensors loaded: flat-footed stance
     assert res.summary["bus"]["load"] < 0.9
+
+
+def test_a_soft_sole_sinks_by_its_stiffness_and_spreads_the_landing():
+    """[[contact]] on both feet of biped2d (rig.py): standing, each foot sinks by about its load over the
+    stiffness of its contact points (pybullet's contactStiffness acts per contact point; 2 to 4 points per
+    sole), where the rigid default sinks by well under a millimetre; the weight on the sensors is the same."""
+    from acceldrive.sim.rig import ContactConfig
+
+    weight = (1.2 + 2 * (3.6 + 3.6 + 6.8)) * G  # Table 2.4
+    k_N_m = 1.0e5
+    sole_z = {}
+    for soft in (False, True):
+        rig = load_rig("biped2d")
+        if soft:
+            rig = dataclasses.replace(rig, contacts=tuple(ContactConfig(f, k_N_m, 2000.0) for f in ("foot_l", "foot_r")))
+        targets = [j.initial_pos_rad for j in rig.joints]
+        zs = []
+
+        def look(sim, zs=zs):
+            if sim.t_s > 0.3:
+                zs.append(sim.world.link_position("foot_l")[2])
+        res = run_rig(rig, pd_law(targets, 900.0, 60.0), 0.5, on_chunk=look, chunk_s=0.01)
+        settled = res.trace["t_s"] > 0.3
+        assert res.trace["sensors_N"][settled].sum(axis=1).mean() == pytest.approx(weight, rel=0.1)
+        sole_z[soft] = float(np.mean(zs))
+    sink_m = sole_z[False] - sole_z[True]
+    per_foot_N = weight / 2
+    assert per_foot_N / (4 * k_N_m) * 0.5 < sink_m < per_foot_N / (2 * k_N_m) * 2.0  # 0.5-2x the 4..2-point range
+
+
+def test_contact_table_errors_name_the_field(tmp_path):
+    import shutil
+
+    from acceldrive.sim.rig import RIGS_DIR, RigError
+    for f in ("flywheel.toml", "flywheel.urdf"):
+        shutil.copy(RIGS_DIR / f, tmp_path / f)
+    path = tmp_path / "flywheel.toml"
+    base = path.read_text()
+    path.write_text(base + '\n[[contact]]\nlink = "sole"\nstiffness_N_m = 1e5\ndamping_N_s_m = 10.0\n')
+    with pytest.raises(RigError, match=r"contact\[0\]\.link: 'sole' is not a link of flywheel.urdf"):
+        load_rig(path)
+    path.write_text(base + '\n[[contact]]\nlink = "wheel"\nstiffness_N_m = 0\ndamping_N_s_m = 10.0\n')
+    with pytest.raises(RigError, match=r"contact\[0\]\.stiffness_N_m: expected a number > 0"):
+        load_rig(path)
+    path.write_text(base + '\n[[contact]]\nlink = "wheel"\nstiffness_N_m = 1e5\n')
+    with pytest.raises(RigError, match=r"contact\[0\]\.damping_N_s_m"):
+        load_rig(path)
+
