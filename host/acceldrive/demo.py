@@ -85,13 +85,16 @@ def _walk(rep, args: argparse.Namespace) -> None:
              f"swing height {p.swing_height_m:g} m, COG height {p.h_g_m:g} m, VSP depth {p.vsp_depth_m:g} m; "
              f"stand {opt.t_stand_s:g} s, weight shift {opt.t_shift_s:g} s, then the walk. Host 1 kHz over the "
              "emulated CAN-FD bus (10 drives, 2 sole force boards, 1 trunk IMU), drives with disturbance "
-             "observers. ZMP, trunk pose and forces below are the simulator's truth (evaluation only)."
+             "observers; the stance foot's roll follows the measured centre of pressure (stance roll admittance "
+             f"{opt.stance_roll_admittance}, gain rad/s^2 per m, band m). ZMP, trunk pose and forces below are the "
+             "simulator's truth (evaluation only)."
              + (f" --quick: stopped after {opt.t_max_s:g} s of standing." if args.quick else ""))
     rows = [["fell", f"{res.fell}" + (f" at {res.fall_time_s:.3f} s ({res.fall_reason})" if res.fell else "")],
             ["simulated time [s]", res.t_end_s], ["steps landed", res.steps],
             ["stand COG error max / rms [mm]", f"{fmt(1e3 * res.stand_cog_err_max_m)} / {fmt(1e3 * res.stand_cog_err_rms_m)}"],
             ["walk COG error max / rms [mm]", f"{fmt(1e3 * res.walk_cog_err_max_m)} / {fmt(1e3 * res.walk_cog_err_rms_m)}"],
             ["ZMP inside the stance sole, single support [%]", 100 * res.zmp_inside_fraction],
+            ["ZMP at least 1 mm inside its edges [%]", 100 * res.zmp_off_edge_fraction],
             ["single-support time [ms]", res.single_support_samples],
             ["min trunk height [m]", res.min_trunk_height_m], ["max trunk tilt [rad]", res.max_tilt_rad],
             ["missing feedback [cycles]", res.missing_feedback_cycles],

@@ -4,8 +4,9 @@ next to the 1 ms budget, plus the walking figures (tracking, ZMP, shove limits).
 Run:  .venv/bin/python tests/bench/bench_gait.py        (about 1.5 minutes on 2 cores), `make bench-gait`
       .venv/bin/python tests/bench/bench_gait.py --sim  the same on the simulator (biped3d over the emulated
             CAN-FD bus): 20 steps and the real-time factor next to bare pybullet stepping of the same model,
-            the Fig. 2-15 push with and without stepping-point modification, the Table 2.3 spanner and a box
-            too tall to step over; `make bench-gait-walk` (about 10 minutes of CPU)
+            the Fig. 2-15 push with and without stepping-point modification, the Table 2.3 spanner (default gait,
+            a reachable 0.3 s double support, simwalk.spanner_options) and a box too tall to step over;
+            `make bench-gait-walk` (about 17 minutes of CPU)
 A benchmark, not a test: it prints tables; nothing is asserted.
 """
 
@@ -257,22 +258,53 @@ def _sway_err_per_step_m(r, ref, t_push_s: float, steps: int = 4) -> list[float]
     return out
 
 
+def _sole_gaps_m(r, box) -> tuple[float, float]:
+    """Over the run, loaded soles only (rig axes, x forward): the smallest gap from a toe to the box's near face
+    for soles centred before the box, and from a heel to its far face for soles centred past it [m];
+    negative: that sole end was on the box."""
+    far = box.position_m[0] + box.size_m[0] / 2.0
+    near = box.position_m[0] - box.size_m[0] / 2.0
+    pts, fz = r.log["sole_pts"], r.log["fz"][: len(r.log["sole_pts"])]
+    toe_gap, heel_gap = math.inf, math.inf
+    for leg in (0, 1):
+        p = pts[:, 4 * leg: 4 * leg + 4, :]
+        loaded, ctr = fz[:, leg] > 20.0, p[:, :, 0].mean(axis=1)
+        before, past = loaded & (ctr < near), loaded & (ctr > far)
+        if before.any():
+            toe_gap = min(toe_gap, float(np.min(near - p[before, :, 0].max(axis=1))))
+        if past.any():
+            heel_gap = min(heel_gap, float(np.min(p[past, :, 0].min(axis=1) - far)))
+    return toe_gap, heel_gap
+
+
 def bench_sim_obstacle() -> None:
     """Table 2.3's spanner on the rig 0.85 m ahead, announced at 8.0 s; a box too tall to step over."""
-    from acceldrive.gait.errors import NoWayPast
-    from acceldrive.gait.simwalk import SimWalkOptions, run_sim_walk
+    from acceldrive.gait.errors import GaitError
+    from acceldrive.gait.simwalk import SimWalkOptions, run_sim_walk, spanner_options
+    from acceldrive.sim.rig import load_rig
 
-    print("\n== gait on the simulator: obstacles (2.5), contacts robot-obstacle from pybullet")
-    print(_SIM_HEAD + f" {'mode':>10s} {'contact cycles':>15s}")
-    for name, kw in (("spanner, announced at 8.0 s", dict(obstacle_announce_s=8.0)),
-                     ("0.12 m box, announced at 8.0 s", dict(obstacle_announce_s=8.0, obstacle_height_m=0.12)),
-                     ("0.12 m box, announced at 3.5 s", dict(obstacle_announce_s=3.5, obstacle_height_m=0.12))):
+    box = next(t for t in load_rig("biped3d").terrain if t.name == "obstacle")
+    base = SimWalkOptions()
+    short_ds = dataclasses.replace(base.params, t_double_s=0.3, swing_height_m=0.08)
+    short_ds_lift = dataclasses.replace(short_ds, swing_lift_s=0.05)
+    print("\n== gait on the simulator: obstacles (2.5), contacts robot-obstacle from pybullet; toe / heel gap = loaded "
+          "soles' toes before the box's near face / heels past its far face (< 0: on the box)")
+    print(_SIM_HEAD + f" {'mode':>10s} {'contact cycles':>15s} {'toe/heel gap mm':>16s}")
+    for name, opts in (("spanner, announced at 8.0 s", SimWalkOptions(obstacle_announce_s=8.0)),
+                       ("spanner, 0.8+0.3 s, h_f 0.08 m", SimWalkOptions(obstacle_announce_s=8.0, params=short_ds)),
+                       ("spanner, as above, lift 0.05 s", SimWalkOptions(obstacle_announce_s=8.0,
+                                                                       params=short_ds_lift)),
+                       ("spanner, spanner_options() (20 A)", spanner_options()),
+                       ("0.12 m box, announced at 8.0 s", SimWalkOptions(obstacle_announce_s=8.0, obstacle_height_m=0.12)),
+                       ("0.12 m box, announced at 3.5 s", SimWalkOptions(obstacle_announce_s=3.5, obstacle_height_m=0.12))):
         try:
-            r = run_sim_walk(SimWalkOptions(**kw))
-        except NoWayPast as exc:
-            print(f"{name:34s} refused before walking: {exc}")
+            r = run_sim_walk(opts)
+        except GaitError as exc:
+            print(f"{name:34s} refused before walking ({type(exc).__name__}): {exc}")
             continue
-        print(_sim_row(name, r) + f" {r.obstacle_plan.mode:>10s} {r.obstacle_contact_cycles:15d}")
+        tg, hg = _sole_gaps_m(r, box) if r.obstacle_plan.mode == "step_over" else (math.nan, math.nan)
+        print(_sim_row(name, r) + f" {r.obstacle_plan.mode:>10s} {r.obstacle_contact_cycles:15d} "
+              f"{tg * 1e3:7.1f}/{hg * 1e3:7.1f}")
         print(f"  {r.obstacle_plan.messages[-1]}")
 
 

@@ -10,7 +10,7 @@ from acceldrive.gait.obstacle import (Cuboid, FootEdges, off_limits_for_crossing
                                       plan_footholds, stamp_area_m, stamp_strides, stepover_stride_m, swing_clears)
 from acceldrive.gait.params import SpannerObstacle
 
-FOOT = FootEdges.table_2_1()  # 0.22 m x 0.12 m sole (ASSUMED size), centre as representative point
+FOOT = FootEdges.table_2_1()  # 0.24 m x 0.14 m sole (ASSUMED size), centre as representative point
 H_F = SpannerObstacle().swing_height_m  # 0.08 m (2.5.4)
 SAFETY = (0.02, 0.02)
 
@@ -121,3 +121,20 @@ def test_clear_path_keeps_nominal_footholds():
     p = plan_footholds((1, 0.09, 0.0), (-1, -0.09, -0.1), far, 0.10, 0.40, H_F, 0.09, FOOT, SAFETY)
     assert p.mode == "clear"
     assert all(abs(abs(x) - 0.09) < 1e-12 for _, x, _ in p.footholds)
+
+
+def test_lift_then_move_orbital_margin_matches_the_sampled_swing():
+    from acceldrive.gait.stepping import swing_tip
+
+    move, az, T = 0.36, 0.006, 1.0
+    assert orbital_margin_m(move, az, H_F, 0.0) == orbital_margin_m(move, az, H_F)  # the thesis's (2.62)
+    for lift in (0.05, 0.08):  # the sole reaches 6 mm at 8.8 % of the swing: partly, then fully, vertical
+        t = np.linspace(0.0, T, 20001)
+        s = [swing_tip(x, np.zeros(2), np.array([0.0, move]), T, H_F, lift) for x in t]
+        first = next(p.pos_m[1] for p in s if p.h_m >= az)  # horizontal move when the sole is at the box top
+        assert first == pytest.approx(orbital_margin_m(move, az, H_F, lift / T), abs=2e-5)  # m
+    assert orbital_margin_m(move, az, H_F, 0.1) == 0.0
+    mid = swing_tip(0.05, np.zeros(2), np.array([0.0, move]), T, H_F, 0.1)  # lifting: vertical only
+    assert np.allclose(mid.pos_m, 0.0) and np.allclose(mid.vel_m_s, 0.0) and mid.h_m > 0.0
+    with pytest.raises(InvalidParameter, match="lift"):
+        swing_tip(0.1, np.zeros(2), np.ones(2), T, H_F, 0.5)

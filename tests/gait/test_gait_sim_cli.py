@@ -15,6 +15,10 @@ def test_gait_walk_refuses_without_sim_or_with_no_steps(capsys):
     assert "refused" in err and "--steps must be >= 1" in err
     assert main(["gait", "walk", "--sim", "--stride-m", "0.5"]) == 2  # beyond stride_max 0.25 m
     assert "outside the reach" in capsys.readouterr().err
+    assert main(["gait", "walk", "--sim", "--rig", "no_such_rig"]) == 2
+    assert "rig 'no_such_rig'" in capsys.readouterr().err
+    assert main(["gait", "walk", "--sim", "--obstacle-at-s", "8", "--obstacle-safety-m", "-0.01"]) == 2
+    assert "obstacle_safety_m" in capsys.readouterr().err
 
 
 def test_gait_walk_sim_one_step_prints_and_writes_figures(capsys, tmp_path):
@@ -27,3 +31,12 @@ def test_gait_walk_sim_one_step_prints_and_writes_figures(capsys, tmp_path):
     assert d["fell"] is False and d["steps"] == 1
     assert d["stand_cog_err_max_m"] < 0.005  # m
     assert d["min_trunk_height_m"] > 0.75  # m, trunk COG
+
+
+def test_gait_walk_refuses_the_spanner_crossing_beyond_the_legs_reach(capsys):
+    pytest.importorskip("pybullet")
+    # the default gait's crossing of Table 2.3's spanner (each foot 0.380 m, the 0.24 m sole plus margins) has
+    # no posture at h_g 0.53 m: refused before the robot moves (it used to fall in the crossing step)
+    assert main(["gait", "walk", "--sim", "--obstacle-at-s", "8.0"]) == 2
+    err = capsys.readouterr().err
+    assert "each foot crosses 0.380 m" in err and "beyond the legs' reach at t = 15.2" in err

@@ -7,12 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from acceldrive.gait.biped import LEFT, RIGHT, nominal_posture, rotvec
+from acceldrive.gait.biped import LEFT, RIGHT, BipedModel, nominal_posture, rotvec
 from acceldrive.gait.closedloop import GaitLoop, polygon_margin_m
-from acceldrive.gait.errors import InvalidParameter, NoWayPast
+from acceldrive.gait.errors import InvalidParameter, NoWayPast, StrideBeyondReach
 from acceldrive.gait.obstacle import FootEdges, off_limits_for_crossing
-from acceldrive.gait.simwalk import (SOLE_CORNERS_M, SimWalkOptions, StartedWalker, imu_trunk_R, measured_zmp_m,
-                                     obstacle_steps, rig_box_cuboid, run_sim_walk)
+from acceldrive.gait.simwalk import (SOLE_CORNERS_M, SimWalkOptions, StartedWalker, TaskGainWbc, check_reach,
+                                     imu_trunk_R, measured_zmp_m, obstacle_steps, rig_box_cuboid, run_sim_walk,
+                                     sole_corners_m, sole_edges, spanner_options, standing_posture)
 from acceldrive.gait.stepping import swing_tip_cycle
 from acceldrive.gait.walker import VspWalker, WalkParams
 
@@ -131,6 +132,53 @@ def test_obstacle_steps_over_the_rig_spanner_and_refuses_a_tall_box_late():
     assert all(abs(x) - 0.07 >= tall.x_max_m + 0.02 - 1e-9 for x, y in steps if tall.y_min_m - 0.14 < y < tall.y_max_m + 0.14)
 
 
+def _spanner_walker(opt):
+    """The StartedWalker of run_sim_walk for the rig's spanner announced at 8.0 s, and the standing posture."""
+    from dataclasses import replace
+
+    from acceldrive.sim.rig import load_rig
+
+    rig = load_rig("biped3d")
+    fs = rig.force_sensors[0]
+    ctl = TaskGainWbc(BipedModel(), np.full(10, 100.0), np.full(10, 20.0))
+    q = standing_posture(rig)
+    cog = ctl.model.fk(q, LEFT).cog_m + np.array([-opt.params.half_width_m, 0.0, 0.0])
+    p = replace(opt.params, stride_max_m=opt.obstacle_w_max_m)
+    c = int(StartedWalker(p, 2, cog).walker_time(8.0)[0] // p.t_cycle_s)
+    steps, plan = obstacle_steps(p, 0, rig_box_cuboid(_rig_box()), c, w_max_m=opt.obstacle_w_max_m,
+                                 safety_m=opt.obstacle_safety_m, foot=sole_edges(sole_corners_m(fs.points_m)))
+    return StartedWalker(p, len(steps), cog, steps_m=steps), ctl, q, plan
+
+
+def test_rig_sole_corners_give_the_planner_foot():
+    from acceldrive.sim.rig import load_rig
+
+    for fs in load_rig("biped3d").force_sensors:
+        assert np.allclose(sole_corners_m(fs.points_m), SOLE_CORNERS_M, atol=1e-12)  # rig order and axes
+    e = sole_edges(SOLE_CORNERS_M)
+    assert (e.left_m, e.right_m, e.heel_m, e.toe_m) == pytest.approx((0.07, 0.07, 0.12, 0.12))  # m
+
+
+def test_reach_check_refuses_the_long_crossing_and_passes_a_reachable_one():
+    # default gait (0.8 + 0.5 s, h_f 0.04 m): each foot crosses 0.380 m; at t = 15.22 s the swing sole
+    # is 0.26 m ahead of the COG at h_g 0.53 m -- no posture (measured on the simulator: it lands short, heel on the box)
+    sw, ctl, q, plan = _spanner_walker(SimWalkOptions())
+    assert "crosses 0.380 m" in plan.messages[-1]
+    with pytest.raises(StrideBeyondReach, match=r"beyond the legs' reach at t = 15\.2"):
+        check_reach(sw, ctl, q, 8.0)
+    # double support 0.3 s and h_f 0.08 m: crossing 0.364 m, the COG nearer each landing: reachable, knees >= 0.15 rad
+    from dataclasses import replace
+
+    sw, ctl, q, plan = _spanner_walker(SimWalkOptions(params=replace(SimWalkOptions().params, t_double_s=0.3,
+                                                                     swing_height_m=0.08)))
+    assert "crosses 0.364 m" in plan.messages[-1]
+    assert 0.15 <= check_reach(sw, ctl, q, 8.0) < 0.6  # rad
+    # the options measured to step over it (h_g 0.46 m, lift then move: no orbital margin, 45 mm safety)
+    sw, ctl, q, plan = _spanner_walker(spanner_options())
+    assert "crosses 0.400 m" in plan.messages[-1]
+    assert check_reach(sw, ctl, q, 8.0) > 0.5  # rad
+
+
 def test_sim_walk_refuses_bad_options_before_starting():
     with pytest.raises(InvalidParameter, match="video_path"):
         run_sim_walk(SimWalkOptions(video_path="walk.avi"))
@@ -140,4 +188,10 @@ def test_sim_walk_refuses_bad_options_before_starting():
         run_sim_walk(SimWalkOptions(impulses=((-1.0, (2.0, 0.0, 0.0)),)))
     with pytest.raises(InvalidParameter, match="obstacle_height_m"):
         run_sim_walk(SimWalkOptions(obstacle_announce_s=8.0, obstacle_height_m=-0.1))
+    with pytest.raises(InvalidParameter, match="stance_roll_admittance"):  # band wider than the sole's half width
+        run_sim_walk(SimWalkOptions(stance_roll_admittance=(100.0, 0.09)))
+    with pytest.raises(InvalidParameter, match="current_limit_A"):
+        run_sim_walk(SimWalkOptions(current_limit_A=50.0))
+    with pytest.raises(InvalidParameter, match="obstacle_safety_m"):
+        run_sim_walk(SimWalkOptions(obstacle_announce_s=8.0, obstacle_safety_m=(0.02, -0.01)))
     assert math.isfinite(SimWalkOptions().params.h_m)

@@ -4,9 +4,9 @@ One run (module fixture, about 6.5 s simulated: 2 s standing, 1.5 s COG shift, 2
 acceldrive.gait.simwalk.run_sim_walk; the figures come from the simulator's force sensors and
 trunk pose, which the controller never sees.  Bounds are set from measured runs (numbers in
 the comments: SimWalkOptions of the time, this machine) with margin.  Over 20 steps with the current
-defaults the ZMP is in the stance sole (edges included) for 99.8 % of single support but at least
-1 mm inside its edges for only 78.6 % (the sole rolls on an edge), see simwalk's docstring and
-`make bench-gait-walk`.  A second short run pushes the trunk (stepping-point modification).
+defaults the ZMP is in the stance sole (edges included) for 100.0 % of single support and at least
+1 mm inside its edges for 97.9 % (80.0 % without the stance roll admittance: the sole rolls on an edge),
+see simwalk's docstring and `make bench-gait-walk`.  A second short run pushes the trunk (stepping-point modification).
 """
 
 import numpy as np
@@ -46,6 +46,10 @@ def test_sim_walk_cog_error_and_zmp(walk2):
     assert r.walk_cog_err_rms_m < 0.015  # measured 8.8 mm
     assert r.single_support_samples >= 1500  # 2 steps x 0.8 s planned single support at 1 kHz
     assert r.zmp_inside_fraction >= 0.65  # measured 0.763 (issue's target 0.95 not reached)
+    # at least 1 mm inside the stance sole's edges (not rolling on one): the stance roll admittance keeps the
+    # CoP off the lateral edges -- measured 0.903 with it (the default), 0.578 without (SimWalkOptions'
+    # stance_roll_admittance=None, same run)
+    assert r.zmp_off_edge_fraction >= 0.80
     # the force-sensor ZMP really moves from one sole to the other: both soles carry most of the weight in turn
     fz = r.log["fz"]
     assert fz[:, 0].max() > 350.0 and fz[:, 1].max() > 350.0  # N, weight 424 N
@@ -82,8 +86,10 @@ def test_started_walker_refuses_bad_input():
 def pushed():
     """A 10 N s lateral push on the trunk 1.5 s into the walk (in double support), stepping-point modification
     on: the shortest run that shows it (stand 0.5 s, shift 1 s, 3 steps, about 6 s simulated)."""
+    # the stance roll admittance off: with it this push keeps the divergent component inside the 60 mm band
+    # (measured: no replanning needed), and this test is about the replanning
     opt = SimWalkOptions(n_steps=3, t_stand_s=0.5, t_shift_s=1.0, impulses=((3.0, (10.0, 0.0, 0.0)),),
-                         shove_replan_xi_m=0.06)
+                         shove_replan_xi_m=0.06, stance_roll_admittance=None)
     return run_sim_walk(opt), opt
 
 
@@ -99,3 +105,22 @@ def test_sim_push_recovered_by_stepping_point_modification(pushed):
     assert np.max(np.abs(xi[after])) > 0.06 > np.max(np.abs(xi[before]))
     # ... and absorbed: at the end the lateral xi error is back within the normal walking band (m)
     assert np.max(np.abs(xi[t > t[-1] - 0.5])) < 0.06
+
+
+def test_sim_spanner_is_stepped_over_with_no_foot_touching_it():
+    """Issue 6 / 2.5.4: the Table 2.3 spanner (cuboid 0.07 x 0.17 x 0.006 m, near face 0.85 m ahead) announced at
+    t = 8.0 s, on the rig as it is (10 A drives), through the stamp area (2.63-2.65): no fall and not one host
+    cycle with a robot-obstacle contact in pybullet.  The gait is the one `make bench-gait-walk` measured for it
+    (0.8 + 0.3 s cycles, the seed's 0.08 m swing height, lift then move 0.05 s): with the default 0.5 s double
+    support the crossing is beyond the legs' reach and is refused (test_gait_sim_parts.py).  Measured: 15 steps,
+    0 contact cycles, heels 4.2 mm past the far face, the lowest sole corner 2.6 mm above the box top (thin;
+    simwalk's docstring).  About 40 s of CPU: the crossing is at 15-16 s of the walk."""
+    from dataclasses import replace
+
+    base = SimWalkOptions()
+    params = replace(base.params, t_double_s=0.3, swing_height_m=0.08, swing_lift_s=0.05)
+    res = run_sim_walk(SimWalkOptions(obstacle_announce_s=8.0, params=params))
+    assert res.obstacle_plan is not None and res.obstacle_plan.mode == "step_over"
+    assert not res.fell, res.fall_reason
+    assert res.obstacle_contact_cycles == 0
+    assert res.steps >= 14

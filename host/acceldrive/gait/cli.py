@@ -88,10 +88,14 @@ def _walk(args: argparse.Namespace) -> int:
         raise InvalidParameter(f"--steps must be >= 1, got {args.steps}")
     params = WalkParams(t_single_s=args.t_single_s, t_double_s=args.t_double_s, stride_m=args.stride_m,
                         swing_height_m=args.swing_height_m, h_g_m=args.cog_height_m, vsp_depth_m=args.vsp_depth_m,
-                        swing_overlap_s=args.swing_overlap_s)
+                        swing_overlap_s=args.swing_overlap_s, swing_lift_s=args.swing_lift_s)
     opt = SimWalkOptions(n_steps=args.steps, params=params, t_stand_s=args.stand_s, log_path=args.log,
                          video_path=args.video, obstacle_announce_s=args.obstacle_at_s,
-                         obstacle_height_m=args.obstacle_height_m)
+                         obstacle_height_m=args.obstacle_height_m, rig=args.rig,
+                         obstacle_safety_m=(SimWalkOptions.obstacle_safety_m[0], args.obstacle_safety_m),
+                         obstacle_w_max_m=args.obstacle_w_max_m, current_limit_A=args.current_limit_a,
+                         stance_roll_admittance=(None if args.stance_roll_admittance is None
+                                                 else tuple(args.stance_roll_admittance)))
     if args.push is not None:
         opt = replace(opt, impulses=((args.push[0], (args.push[1], 0.0, 0.0)),))
     if args.replan_xi_m is not None:
@@ -111,12 +115,6 @@ def _walk(args: argparse.Namespace) -> int:
             d["obstacle_mode"], d["obstacle_messages"] = r.obstacle_plan.mode, r.obstacle_plan.messages
         args.json.write_text(json.dumps(d, indent=2, default=float) + "\n")
     return 1 if r.fell else 0
-
-
-def _sim_walk_params():
-    from acceldrive.gait.simwalk import SimWalkOptions
-
-    return SimWalkOptions().params
 
 
 def _run(func):
@@ -164,7 +162,10 @@ def register(subparsers) -> None:
     w.add_argument("--sim", action="store_true", help="run on acceldrive.sim's biped3d rig (required)")
     w.add_argument("--steps", type=int, default=20, help="steps to walk after standing [count]")
     w.add_argument("--stand-s", type=float, default=2.0, help="standing time before the COG shift [s]")
-    d = _sim_walk_params()  # the defaults are SimWalkOptions' (measured on the rig)
+    from acceldrive.gait.simwalk import SimWalkOptions
+
+    o = SimWalkOptions()
+    d = o.params  # the defaults are SimWalkOptions' (measured on the rig)
     w.add_argument("--stride-m", type=float, default=d.stride_m, help="stride [m]")
     w.add_argument("--t-single-s", type=float, default=d.t_single_s, help="single support time [s]")
     w.add_argument("--t-double-s", type=float, default=d.t_double_s, help="double support time [s]")
@@ -181,6 +182,19 @@ def register(subparsers) -> None:
     w.add_argument("--obstacle-at-s", type=float, default=None,
                    help="announce the rig's obstacle (Table 2.3 spanner, 0.85 m ahead) at this time [s]")
     w.add_argument("--obstacle-height-m", type=float, default=None, help="make the obstacle this tall [m]")
+    w.add_argument("--obstacle-safety-m", type=float, default=o.obstacle_safety_m[1],
+                   help="safety margin M^s along the travel direction of (2.60, 2.61) [m]")
+    w.add_argument("--obstacle-w-max-m", type=float, default=o.obstacle_w_max_m,
+                   help="largest stride w_max of (2.63-2.65) [m]")
+    w.add_argument("--rig", default=o.rig, help="rig name or .toml path (a biped3d-like rig) [name]")
+    w.add_argument("--current-limit-a", type=float, default=None,
+                   help="the drives' current limit and the motors' amplifier saturation [A] (default: the rig's)")
+    w.add_argument("--stance-roll-admittance", type=float, nargs=2, metavar=("K", "BAND_M"),
+                   default=o.stance_roll_admittance,
+                   help="stance ankle roll admittance on the measured centre of pressure: gain [rad/s^2 per m] and "
+                        "band inside the sole's lateral edges [m]; K 0 = off")
+    w.add_argument("--swing-lift-s", type=float, default=d.swing_lift_s,
+                   help="lift then move: each swing rises and lands vertically for this long [s]")
     w.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
     w.add_argument("--log", type=Path, default=None, help="write the bus log (.blf or .log) to this file")
     w.add_argument("--video", type=Path, default=None, help="write an .mp4 of the run to this file")

@@ -120,15 +120,24 @@ class OffLimits:
         return self.x_min_m < x_m < self.x_max_m and self.y_min_m < y_m < self.y_max_m
 
 
-def orbital_margin_m(foot_move_m: float, z_max_m: float, h_f_m: float) -> float:
+def orbital_margin_m(foot_move_m: float, z_max_m: float, h_f_m: float, lift_frac: float = 0.0) -> float:
     """(2.62) for one axis: horizontal move of the swing sole before it has risen to z_max.
-    Raises NoWayPast if the obstacle is not lower than the swing height h_f."""
+    Raises NoWayPast if the obstacle is not lower than the swing height h_f.
+
+    ``lift_frac`` = lift_s / swing time of stepping.swing_tip's lift then move (0: the thesis's
+    profile): the sole reaches z_max at the fraction phi = acos(1 - 2 z_max/h_f) / (2 pi) of the swing
+    and the horizontal cosine runs over [lift_frac, 1 - lift_frac], so the margin is
+    move/2 (1 - cos(pi (phi - lift_frac) / (1 - 2 lift_frac))), 0 when phi <= lift_frac; (2.62) at 0."""
     require_positive("swing height h_f_m", h_f_m, "m")
+    if not 0.0 <= lift_frac < 0.5:
+        raise InvalidParameter(f"lift_frac must be in [0, 0.5), got {lift_frac}")
     if not z_max_m < h_f_m:
         raise NoWayPast(f"obstacle height {z_max_m:.3f} m is not below the swing height h_f = {h_f_m:.3f} m: "
                         "too tall to step over")
-    arg = 1.0 - 2.0 * z_max_m / h_f_m
-    return abs(foot_move_m) / 2.0 * (1.0 - math.cos(0.5 * math.acos(arg)))
+    phi = math.acos(1.0 - 2.0 * z_max_m / h_f_m) / (2.0 * math.pi)
+    if phi <= lift_frac:
+        return 0.0
+    return abs(foot_move_m) / 2.0 * (1.0 - math.cos(math.pi * (phi - lift_frac) / (1.0 - 2.0 * lift_frac)))
 
 
 def off_limits(cuboid: Cuboid, foot: FootEdges, safety_m: tuple[float, float],
@@ -144,13 +153,13 @@ def off_limits(cuboid: Cuboid, foot: FootEdges, safety_m: tuple[float, float],
 
 
 def off_limits_for_crossing(cuboid: Cuboid, foot: FootEdges, safety_m: tuple[float, float], h_f_m: float,
-                            iters: int = 30) -> OffLimits:
+                            iters: int = 30, lift_frac: float = 0.0) -> OffLimits:
     """B with the orbital margin of the crossing move itself (B_y^max - B_y^min, feet together on
     the stamp): the fixed point of (2.60-2.62) along y.  Raises NoWayPast if too tall."""
     B = off_limits(cuboid, foot, safety_m)
     for _ in range(iters):
         move = B.y_max_m - B.y_min_m
-        mo = orbital_margin_m(move, cuboid.z_max_m, h_f_m)
+        mo = orbital_margin_m(move, cuboid.z_max_m, h_f_m, lift_frac)
         B2 = off_limits(cuboid, foot, safety_m, (0.0, mo))
         if abs(B2.y_max_m - B.y_max_m) < 1e-12:
             return B2
@@ -211,13 +220,14 @@ def plan_footholds(support: tuple[int, float, float], other: tuple[int, float, f
                    stride_m: float, w_max_m: float, h_f_m: float, half_width_m: float,
                    foot: FootEdges | None = None, safety_m: tuple[float, float] = (0.02, 0.02),
                    n_after: int = 4, max_side_shift_m: float = 0.6, width_max_m: float = 0.40,
-                   w_approach_m: float | None = None) -> FootholdPlan:
+                   w_approach_m: float | None = None, lift_frac: float = 0.0) -> FootholdPlan:
     """Footholds from the current ones (``support`` on the ground, ``other`` the foot that steps next)
     past ``cuboid``: straight on if no foothold falls in B, else step over with the stamp area,
     else (too tall, or B deeper than w_max) step aside by shifting the walking line.
 
     ``w_approach_m`` caps the strides of (2.64) (the thesis uses w_max there, giving the least
-    steps but long ones; a smaller cap gives more, shorter steps to the stamp).
+    steps but long ones; a smaller cap gives more, shorter steps to the stamp).  ``lift_frac``: the swing's
+    lift then move, for the orbital margin (:func:`orbital_margin_m`).
 
     Raises NoWayPast when even stepping aside is impossible within ``max_side_shift_m`` or
     before the obstacle is reached."""
@@ -228,7 +238,7 @@ def plan_footholds(support: tuple[int, float, float], other: tuple[int, float, f
     side_s, x_s, y_s = support
     x_c = x_s - side_s * half_width_m  # centre line
     # ---- straight on?
-    B0 = off_limits(cuboid, foot, safety_m, (0.0, orbital_margin_m(2.0 * stride_m, cuboid.z_max_m, h_f_m)
+    B0 = off_limits(cuboid, foot, safety_m, (0.0, orbital_margin_m(2.0 * stride_m, cuboid.z_max_m, h_f_m, lift_frac)
                                             if cuboid.z_max_m < h_f_m else 0.0))
     nominal: list[tuple[int, float, float]] = []
     y, side = y_s, side_s
@@ -242,7 +252,7 @@ def plan_footholds(support: tuple[int, float, float], other: tuple[int, float, f
     msgs: list[str] = []
     # ---- step over
     try:
-        B = off_limits_for_crossing(cuboid, foot, safety_m, h_f_m)
+        B = off_limits_for_crossing(cuboid, foot, safety_m, h_f_m, lift_frac=lift_frac)
         lo, hi = stamp_area_m(B, w_max_m)
         l_stamp = hi
         if l_stamp < y_s:

@@ -46,7 +46,9 @@ Evaluation (simulator side, not on the bus):
           counts as outside.  A CoP on an edge (within 1 um) counts as inside; it means the sole
           carries load only along that edge, i.e. rolls on it, so the fraction at least 1 mm inside
           is reported too (``zmp_off_edge_fraction``), and the one ``zmp_margin_m`` inside.
-  fall    trunk COG (pybullet's base position) below ``fall_height_m`` or tilt above ``fall_tilt_rad``.
+  fall    trunk COG (pybullet's base position) below ``fall_height_m`` (lowered for a walk planned lower than
+          h_g 0.53 m: ``fall_drop_m`` below the standing height minus the planned pelvis drop) or tilt above
+          ``fall_tilt_rad``.
   COG     tracking error |COG_ref - COG| from the joint feedback through the model (what the
           controller tracks).
   obstacle  pybullet contact points between the robot and the obstacle box, every host cycle.
@@ -83,19 +85,61 @@ Fig. 2-15 at 9.5 s stays inside the band (Delta xi 13 mm) and is absorbed withou
 footholds fixed, 9.4 mm with the modification (2 replannings).  A 30 mm band replans on normal-walking
 errors and falls before any push.  The (2.52) limit of this gait is 5.04 N s.
 
-Obstacle (``obstacle_announce_s``): the rig's box as the planner's cuboid (:func:`rig_box_cuboid`),
-footholds from :func:`obstacle_steps` (stamp area, 2.63-2.65, or stepping aside, or NoWayPast before
-anything moves).  Measured: the 0.12 m box announced at 3.5 s is passed by stepping aside (line shifted
-0.265 m over 6 steps, 17 steps, no fall, no contact); announced at 8.0 s it is refused (NoWayPast, no
-room left to step aside).  The spanner (announced at 8.0 s, stamp at 0.660 m, each foot crossing 0.380 m)
-is NOT stepped over: the robot falls in the 0.38 m crossing step (9-10 steps landed; 0 contact cycles
-before the fall with 0.8 + 0.5 s and 1.0 + 0.6 s cycles, 44 with 0.8 + 0.8 s; h_g 0.46 m as in
-scenarios.spanner_walk falls while lowering the COG).
+Obstacle (``obstacle_announce_s``): the rig's box as the planner's cuboid (:func:`rig_box_cuboid`), the
+rig's sole (its force sensors' corner points, :func:`sole_edges`) as F of (2.58-2.61), footholds from
+:func:`obstacle_steps` (stamp area, 2.63-2.65, or stepping aside, or NoWayPast before anything moves), then
+:func:`check_reach`: the posture for every reference of the plan from the announcement on, refused
+(StrideBeyondReach) where none exists or a knee is within 0.15 rad of straight.  Measured: the 0.12 m box
+announced at 3.5 s is passed by stepping aside (line shifted 0.265 m over 6 steps, no fall, no contact);
+announced at 8.0 s it is refused (NoWayPast, no room left to step aside).
 
-What limits it: the stance sole rolls on its lateral edges for about a fifth of single support (the
-CoP sweeps edge to edge at about 2 Hz); the resolved acceleration assumes it fixed.  Neither the IMU
-(above) nor a bound on the COG acceleration that keeps its LIPM ZMP 20-40 mm inside the sole (tried:
-the COG error then diverges, falls in step 1-2) fixed it.
+The spanner (near face 0.85 m ahead, announced at 8.0 s), measured (``make bench-gait-walk``, obstacle table):
+* default gait: each foot crosses 0.380 m (0.07 m box + 2 x 0.02 m safety + the 0.24 m sole + 2 x 15 mm
+  orbital at h_f 0.04 m), stamp at 0.695 m.  Before the reach check it fell at 16.09 s: at 15.20 s the swing
+  knee reference is 0.18 rad, from 15.25 s to 15.45 s (and 15.90-16.00 s for the trailing leg) no posture
+  reaches the reference (the swing sole 0.26-0.29 m ahead of the COG at h_g 0.53 m); the foot stalled at
+  0.99 m instead of 1.075 m and came down with its heel (0.870 m) on the box's far edge (0.92 m), then the
+  COG error grew to 0.1 m.  It cleared the box top by more than 30 mm while over it.  Now refused
+  (StrideBeyondReach) before anything moves.
+* stepped over on the rig as it is (10 A), no foot touching it, no fall: 0.8 + 0.3 s, h_f 0.08 m, lift then
+  move 0.05 s (``--t-double-s 0.3 --swing-height-m 0.08 --swing-lift-s 0.05``), with the stance roll
+  admittance: crossing 0.353 m, 15 steps, 0 contact cycles, but thin: toes 22 mm before the near face,
+  heels 4 mm past the far face, the lowest sole corner 2.6 mm above the box top, COG error 57.9 / 18.1 mm.
+  Longer margins are refused by check_reach (M^s 25 mm: knee 0.11 rad at 14.68 s).
+* stepped over with room to spare (:func:`spanner_options`): h_g 0.46 m with d 0.34 m (knees
+  >= 0.55 rad over the 0.40 m crossing), the drives' current limit and the motors' saturation 20 A instead of
+  the rig's assumed 10 A (at 10 A, h_g 0.46 m falls in the first single support: the more bent stance knee
+  needs about 60 N m = 10 A x 0.0603 N m/A x 100), the seed's h_f 0.08 m, lift then move 0.15 s (no orbital
+  margin; the trailing foot's toe otherwise drags into the near edge: 17 contact cycles with 0.1 s), a 45 mm
+  travel safety margin (the crossing foot lands 30-40 mm short of its reference: it lags 13-30 mm in travel
+  and runs 5-10 mm low in the descent, seen by the controller as task error; with 20 mm: 33 contact cycles,
+  heel on the far edge).  14 steps, 0 contact cycles; with the stance roll admittance (default) toes at
+  least 35 mm before the near face and heels 33 mm past the far face, COG error 15.1 / 7.0 mm (max / rms);
+  without it 34 / 21 mm and 16.8 / 6.8 mm.
+* failed variants (10 A): 0.8 + 0.3 s, h_f 0.08 m (crossing 0.364 m, reachable, knee >= 0.26 rad): a heel
+  16 mm on the far edge, 21 contact cycles, fell after 10 steps; with the stance roll admittance no fall but
+  12 contact cycles (a heel 10 mm on the far edge); with a 5 mm margin: fell 17.9 s; 0.8 + 0.2 s:
+  fell 17.3 s; 0.8 + 0.2 s with 30 mm: fell in the crossing at 13.9 s; h_g 0.50 m and 0.52 m fall in normal
+  walking (the COG sinks and the trunk pitches 60-90 mrad in single support); swing gains 900/60: fell 7.5 s.
+* a 0.12 m sole (Table 2.1's foot link length; in a copy of the rig): crossing 0.249 m, reachable (knees
+  >= 0.6 rad), 20 steps without a fall, but the robot yaws 11.5 degrees in its first two steps (0.2 with the
+  0.24 m sole): the dead-reckoned plan puts a heel on the box.  A 0.18 m sole (crossing 0.302 m): 1458
+  contact cycles, fell 21.2 s.
+
+Stance admittance (``stance_roll_admittance``, on by default): without it the stance sole rolls on a
+lateral edge for about a fifth of single support (the CoP sweeps edge to edge at about 2 Hz; the resolved
+acceleration assumes the sole fixed, and neither the IMU (above) nor a bound on the COG acceleration keeping
+its LIPM ZMP 20-40 mm inside the sole -- the COG error then diverged, falls in step 1-2 -- fixed it).  In the
+spirit of (2.74) applied to the stance foot's rolling: the host reads the stance foot's SensForce corner
+forces, takes the lateral CoP c_x in the sole frame, and when it is within ``band`` of the sole's lateral
+edge (half width w) lowers the stance ankle roll's acceleration reference by K (|c_x| - (w - band)) sign(c_x)
+-- M_c q_c'' = K_f F with D_c = K_c = 0, F the CoP's excess into the band; the whole-body loop brings the
+joint back.  Measured (`acceldrive gait walk --sim`, this build of the simulator, ZMP >= 1 mm inside the
+stance sole / COG error max / rms): 4 steps, off 78.9 % / 14.96 / 6.59 mm; K 300, band 20 mm on roll and
+pitch 96.7 % / 23.33 / 9.84 mm; the opposite sign fell at 6.5 s; pitch only 58.7 % / 84.3 / 29.5 mm; roll
+only 97.1 % / 21.29 / 8.11 mm; K 150, 20 mm 94.9 % / 15.08 / 7.13 mm; K 100, 30 mm 95.2 % / 15.02 / 7.03 mm.
+20 steps: off 80.0 % / 14.96 / 6.87 mm; K 150, 20 mm 97.2 % / 15.08 / 7.14 mm; K 100, 30 mm (the default)
+97.9 % / 15.02 / 7.12 mm; no fall in any of them.
 """
 
 from __future__ import annotations
@@ -108,15 +152,16 @@ from typing import Any
 
 import numpy as np
 
-from acceldrive.gait.biped import LEFT, RIGHT, BipedModel, from_sim_joints, to_sim_joints
+from acceldrive.gait.biped import JOINT_NAMES, LEFT, RIGHT, BipedModel, from_sim_joints, to_sim_joints
 from acceldrive.gait.closedloop import GaitLoop, _hull, polygon_margin_m
-from acceldrive.gait.errors import InvalidParameter
+from acceldrive.gait.errors import InvalidParameter, KinematicsError, StrideBeyondReach
 from acceldrive.gait.obstacle import Cuboid, FootEdges, FootholdPlan, plan_footholds
 from acceldrive.gait.params import G_M_S2
 from acceldrive.gait.walker import VspWalker, WalkParams, WalkSample
 from acceldrive.gait.wholebody import TaskRef, WbcGains, WholeBodyController
 
-__all__ = ["SimWalkOptions", "SimWalkResult", "StartedWalker", "TaskGainWbc", "run_sim_walk", "standing_posture"]
+__all__ = ["SimWalkOptions", "SimWalkResult", "StartedWalker", "TaskGainWbc", "run_sim_walk", "spanner_options",
+           "standing_posture"]
 
 
 def standing_posture(rig) -> np.ndarray:
@@ -268,21 +313,60 @@ def rig_box_cuboid(terrain) -> Cuboid:
 
 def obstacle_steps(params: WalkParams, n_before: int, cuboid: Cuboid, announce_cycle: int,
                    w_max_m: float = 0.40, w_approach_m: float = 0.12,
-                   safety_m: tuple[float, float] = (0.02, 0.02)) -> tuple[np.ndarray, FootholdPlan]:
+                   safety_m: tuple[float, float] = (0.02, 0.02),
+                   foot: FootEdges | None = None) -> tuple[np.ndarray, FootholdPlan]:
     """Footholds F[3], ... of :class:`StartedWalker` past ``cuboid`` announced in walker cycle
     ``announce_cycle``: the nominal strides up to the ones committed then (the support foot F[c+1] and
     the foot in swing to F[c+2], as in :func:`~acceldrive.gait.scenarios.spanner_walk`), then
-    :func:`~acceldrive.gait.obstacle.plan_footholds` (stamp area and step over, or step aside, or NoWayPast)."""
+    :func:`~acceldrive.gait.obstacle.plan_footholds` (stamp area and step over, or step aside, or NoWayPast).
+    ``foot``: the sole's edges (F of 2.58-2.61; default the Table 2.1 model's, run_sim_walk gives the rig's)."""
     b, L = params.half_width_m, params.stride_m
     k_next = max(announce_cycle + 3, 3)
     F = [np.array([b if k % 2 == 0 else -b, (k - 2) * L]) for k in range(0, max(k_next, n_before + 3))]
     F[0], F[1] = np.array([b, -L]), np.array([-b, 0.0])
     sup = (1 if (k_next - 1) % 2 == 0 else -1, float(F[k_next - 1][0]), float(F[k_next - 1][1]))
     oth = (-sup[0], float(F[k_next - 2][0]), float(F[k_next - 2][1]))
-    plan = plan_footholds(sup, oth, cuboid, params.stride_m, w_max_m, params.swing_height_m, b, FootEdges.table_2_1(),
-                          safety_m, w_approach_m=w_approach_m, width_max_m=params.width_max_m)
+    lift_frac = params.swing_lift_s / (params.t_single_s + 2.0 * params.swing_overlap_s)  # of the swing's time
+    plan = plan_footholds(sup, oth, cuboid, params.stride_m, w_max_m, params.swing_height_m, b, foot or FootEdges.table_2_1(),
+                          safety_m, w_approach_m=w_approach_m, width_max_m=params.width_max_m, lift_frac=lift_frac)
     steps = np.vstack([np.array(F[3:k_next]).reshape(-1, 2), np.array([[x, y] for _, x, y in plan.footholds])])
     return steps, plan
+
+
+_KNEES = [JOINT_NAMES.index("r_knee_pitch"), JOINT_NAMES.index("l_knee_pitch")]
+_ANKLE_ROLL = {RIGHT: JOINT_NAMES.index("r_ankle_roll"), LEFT: JOINT_NAMES.index("l_ankle_roll")}
+
+
+def check_reach(sw: StartedWalker, ctl: WholeBodyController, q0: np.ndarray, t_from_s: float, dt_s: float = 0.02,
+                knee_min_rad: float = 0.15) -> float:
+    """The planner's reach test of a foothold plan (eq. 2.65's stride must be within the legs' reach):
+    the posture putting every task on its reference (WholeBodyController.solve_posture, warm-started
+    from the last) every ``dt_s`` from ``t_from_s`` to the end.  Raises StrideBeyondReach naming the
+    time, footholds and COG where no posture exists or a knee is straighter than ``knee_min_rad``
+    (the rig's knee stops at -0.1 rad, and near straight the resolved acceleration saturates).
+    Returns the smallest knee angle found [rad]."""
+    q = np.asarray(q0, dtype=float).copy()
+    k_min = math.inf
+    for t in np.arange(t_from_s, sw.duration_s, dt_s):
+        s = sw.sample(float(t))
+        why = ""
+        try:
+            q2 = ctl.solve_posture(q, s.stance, s.task, None, s.stance_sole_m)
+        except KinematicsError:
+            why = "no posture puts the COG and the swing sole on their references"
+        else:
+            knees = q2[_KNEES]
+            if np.any(np.abs(q2) > math.pi) or np.any(knees < knee_min_rad):
+                why = f"knees {knees[0]:.2f} / {knees[1]:.2f} rad (right / left), limit {knee_min_rad} rad"
+        if why:
+            k = s.task
+            raise StrideBeyondReach(f"the plan is beyond the legs' reach at t = {t:.2f} s: {why}; stance sole at "
+                                    f"y = {s.stance_sole_m[1]:.3f} m, swing sole to y = {k.swing_p_m[1]:.3f} m "
+                                    f"z = {k.swing_p_m[2]:.3f} m, COG y = {k.cog_p_m[1]:.3f} m at h_g = "
+                                    f"{k.cog_p_m[2]:.3f} m")
+        q = q2
+        k_min = min(k_min, float(np.min(q[_KNEES])))
+    return k_min
 
 
 @dataclass
@@ -311,7 +395,10 @@ class SimWalkOptions:
     t_stand_s: float = 2.0
     t_shift_s: float = 1.5
     t_ramp_s: float = 0.6
-    fall_height_m: float = 0.70  # trunk COG height (pybullet base position); standing 0.894 m, walking about 0.83 m
+    #: trunk COG height (pybullet base position); standing 0.894 m, walking about 0.83 m at h_g 0.53 m.  A walk
+    #: planned lower uses min(this, standing height - planned pelvis drop - ``fall_drop_m``) (run_sim_walk)
+    fall_height_m: float = 0.70
+    fall_drop_m: float = 0.13
     fall_tilt_rad: float = 0.5
     load_N: float = 20.0  # a sole counts as loaded above this normal force
     zmp_margin_m: float = 0.005
@@ -324,6 +411,14 @@ class SimWalkOptions:
     obstacle_announce_s: float | None = None
     obstacle_height_m: float | None = None  # the box made this tall (in memory), e.g. too tall to step over
     obstacle_w_max_m: float = 0.40  # largest stride w_max of (2.63-2.65), also the walker's reach then
+    obstacle_safety_m: tuple[float, float] = (0.02, 0.02)  # M^s of (2.58-2.61), (lateral x, travel y)
+    #: the drives' current limit and the motor amplifiers' saturation, both set to this (in memory) [A];
+    #: None = the rig's (biped3d: 10 A, an assumption: the RE40's continuous current is 3.33 A, its stall 41 A)
+    current_limit_A: float | None = None
+    #: stance-foot roll admittance on the measured centre of pressure (module docstring, "Stance admittance"):
+    #: (gain K [rad/s^2 per m], band [m]); None = off.  Measured, 20 steps: ZMP >= 1 mm inside the sole 97.9 %
+    #: of single support against 80.0 % without, COG error 15.02 / 7.12 mm against 14.96 / 6.87 mm
+    stance_roll_admittance: tuple[float, float] | None = (100.0, 0.03)
     #: pushes on the trunk: (time [s], impulse (x lateral, y travel, z) [N s] in the model's axes), each
     #: spread over 10 ms (the rig's [[impulse]])
     impulses: tuple[tuple[float, tuple[float, float, float]], ...] = ()
@@ -400,14 +495,41 @@ def imu_trunk_R(roll_rad: float, pitch_rad: float) -> np.ndarray:
 SOLE_CORNERS_M = np.array([[-0.07, 0.12, 0.0], [0.07, 0.12, 0.0], [-0.07, -0.12, 0.0], [0.07, -0.12, 0.0]])
 
 
-def measured_zmp_m(fk, forces_N: list[list[float]], min_load_N: float = 20.0) -> np.ndarray | None:
+def sole_corners_m(points_m) -> np.ndarray:
+    """A rig force sensor's corner points (rig foot axes x forward, y left) in this model's sole frame
+    (x lateral right, y travel), relative to the sole centre under the ankle, z dropped (4, 3)."""
+    p = np.asarray(points_m, dtype=float)
+    return np.column_stack([-p[:, 1], p[:, 0], np.zeros(len(p))])
+
+
+def sole_edges(corners_m: np.ndarray) -> FootEdges:
+    """F of (2.58-2.61) from the sole corners in this model's sole frame (:func:`sole_corners_m`)."""
+    c = np.asarray(corners_m, dtype=float)
+    return FootEdges(left_m=float(-c[:, 0].min()), right_m=float(c[:, 0].max()), heel_m=float(-c[:, 1].min()),
+                     toe_m=float(c[:, 1].max()))
+
+
+def measured_zmp_m(fk, forces_N: list[list[float]], min_load_N: float = 20.0,
+                   corners_m: np.ndarray = SOLE_CORNERS_M) -> np.ndarray | None:
     """Centre of pressure (x, y) of the sole-corner forces (right, left; SensForce Force0..3) with the
     corners placed by the host's kinematics: the measured ZMP on flat ground.  None below ``min_load_N``."""
     f = np.concatenate([np.asarray(forces_N[RIGHT], dtype=float), np.asarray(forces_N[LEFT], dtype=float)])
     if f.sum() < min_load_N:
         return None
-    pts = np.vstack([fk.sole_p_m[leg] + SOLE_CORNERS_M @ fk.sole_R[leg].T for leg in (RIGHT, LEFT)])
+    pts = np.vstack([fk.sole_p_m[leg] + corners_m @ fk.sole_R[leg].T for leg in (RIGHT, LEFT)])
     return (f @ pts[:, :2]) / f.sum()
+
+
+def spanner_options(**overrides) -> SimWalkOptions:
+    """The options measured to step over the rig's Table 2.3 spanner announced at 8.0 s with no foot touching
+    it (module docstring, "Obstacle"): h_g 0.46 m (VSP depth 0.34 m keeps h = 0.80 m) so that the 0.40 m
+    crossing is within reach, the drives and motors allowed 20 A (the rig's 10 A cannot carry the more bent
+    knees), the seed's 0.08 m swing height, lift then move 0.15 s, a 45 mm travel safety margin for the
+    swing's landing lag, w_max 0.45 m."""
+    base = SimWalkOptions()
+    p = replace(base.params, h_g_m=0.46, vsp_depth_m=0.34, swing_height_m=0.08, swing_lift_s=0.15)
+    return replace(base, **{**dict(params=p, obstacle_announce_s=8.0, current_limit_A=20.0,
+                                   obstacle_safety_m=(0.02, 0.045), obstacle_w_max_m=0.45), **overrides})
 
 
 def _tilt_rad(rpy: tuple[float, ...]) -> float:
@@ -423,7 +545,7 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     from acceldrive.sim.harness import host_joints, new_channel
     from acceldrive.sim.hostlink import PipeLink
     from acceldrive.sim.minihost import MiniHost, SensorFeedback
-    from acceldrive.sim.rig import load_rig
+    from acceldrive.sim.rig import RigError, load_rig
     from acceldrive.sim.sim import SimOptions, Simulator
 
     opt = opt or SimWalkOptions()
@@ -436,7 +558,36 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         if v is not None and not (math.isfinite(v) and v >= (0.0 if name == "zmp_replan_margin_m" else 1e-9)):
             raise InvalidParameter(f"{name} must be a finite distance {'>= 0' if name == 'zmp_replan_margin_m' else '> 0'} m "
                                    f"or None, got {v}")
-    rig = load_rig(opt.rig)
+    if not (len(opt.obstacle_safety_m) == 2 and all(math.isfinite(v) and v >= 0.0 for v in opt.obstacle_safety_m)):
+        raise InvalidParameter(f"obstacle_safety_m must be two finite margins >= 0 m (lateral, travel), "
+                               f"got {opt.obstacle_safety_m}")
+    if not (math.isfinite(opt.fall_drop_m) and opt.fall_drop_m > 0.0):
+        raise InvalidParameter(f"fall_drop_m must be a finite height > 0 m, got {opt.fall_drop_m}")
+    if not (math.isfinite(opt.obstacle_w_max_m) and opt.obstacle_w_max_m > 0.0):
+        raise InvalidParameter(f"obstacle_w_max_m must be a finite stride > 0 m, got {opt.obstacle_w_max_m}")
+    try:
+        rig = load_rig(opt.rig)
+    except RigError as exc:
+        raise InvalidParameter(f"rig {str(opt.rig)!r}: {exc}") from None
+    if opt.current_limit_A is not None:
+        i = opt.current_limit_A
+        if not (math.isfinite(i) and 0.0 < i <= 41.0):
+            raise InvalidParameter(f"current_limit_A must be in (0, 41] A (the RE40's stall current), got {i}")
+        rig = replace(rig, joints=tuple(replace(j, motor=replace(j.motor, i_max_A=i), drive={**j.drive, "current_limit_A": i})
+                                        for j in rig.joints))
+    force_nodes = {}
+    for leg, suffix in ((RIGHT, "_r"), (LEFT, "_l")):
+        fs = next((f for f in rig.force_sensors if f.link.endswith(suffix) and f.node is not None), None)
+        if fs is None or len(fs.points_m) != 4:
+            raise InvalidParameter(f"rig {opt.rig}: needs a 4-corner force sensor board on foot{suffix}")
+        force_nodes[leg] = fs.node
+    corners = sole_corners_m(fs.points_m)  # the sole's corners (the sensors sit on them): the foot of (2.58-2.61)
+    half_width_sole = float(np.max(np.abs(corners[:, 0])))
+    if opt.stance_roll_admittance is not None:
+        k_a, band = opt.stance_roll_admittance
+        if not (math.isfinite(k_a) and k_a >= 0.0 and math.isfinite(band) and 0.0 <= band < half_width_sole):
+            raise InvalidParameter(f"stance_roll_admittance (gain, band) must be a gain >= 0 rad/s^2/m and a band in "
+                                   f"[0, {half_width_sole}) m, got {opt.stance_roll_admittance}")
     box = None
     if opt.obstacle_announce_s is not None:
         box_i = next((i for i, t in enumerate(rig.terrain) if t.kind == "box" and t.name == "obstacle"), None)
@@ -475,8 +626,15 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         # the crossing stride of (2.65) is up to w_max (as scenarios.spanner_walk): the walker's reach widened to it
         p_obs = replace(opt.params, stride_max_m=max(opt.params.stride_max_m, opt.obstacle_w_max_m))
         steps, plan = obstacle_steps(p_obs, 0, rig_box_cuboid(box), int(t_w // p_obs.t_cycle_s),
-                                     w_max_m=opt.obstacle_w_max_m)
+                                     w_max_m=opt.obstacle_w_max_m, safety_m=opt.obstacle_safety_m,
+                                     foot=sole_edges(corners))
         sw = StartedWalker(p_obs, len(steps), stand_cog + off, opt.t_stand_s, opt.t_shift_s, opt.t_ramp_s, steps)
+        try:
+            check_reach(sw, ctl, q_stand, opt.obstacle_announce_s)
+        except StrideBeyondReach as exc:
+            raise StrideBeyondReach(f"{plan.messages[-1]}: {exc} (measured to step over the spanner: T_double 0.3 s, "
+                                    "swing height 0.08 m, lift 0.05 s; or acceldrive.gait.simwalk.spanner_options)"
+                                    ) from None
     right_err = fk0.sole_p_m[RIGHT] + off - sw._s0.other_sole_m
     if np.max(np.abs(right_err)) > 1e-6:
         raise InvalidParameter(f"standing pose's right sole is {right_err} m off the foothold F[2]")
@@ -492,12 +650,6 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     world = sim.world
     box_id = world.terrain_ids[-1] if box is not None else None
     boards = SensorFeedback(expected=tuple(sim.boards.nodes))  # the sensor boards' frames, as decoded by the host
-    force_nodes = {}
-    for leg, suffix in ((RIGHT, "_r"), (LEFT, "_l")):
-        fs = next((f for f in rig.force_sensors if f.link.endswith(suffix) and f.node is not None), None)
-        if fs is None or len(fs.points_m) != 4:
-            raise InvalidParameter(f"rig {opt.rig}: needs a 4-corner force sensor board on foot{suffix}")
-        force_nodes[leg] = fs.node
     imu_node = None
     if opt.use_imu:
         if rig.imu is None:
@@ -508,8 +660,13 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
                 LEFT: next(i for i, s in enumerate(sensors) if s.cfg.name.endswith("_l"))}
     logs: dict[str, list] = {k: [] for k in ("t", "cog_err", "stance", "ss", "zmp", "zin", "zin_1mm", "zin_m", "h", "tilt",
                                              "fz", "phase", "steps", "zmp_rel", "zmp_edge", "sole_dz", "task_err",
-                                             "xi_err", "sway", "obstacle_contact")}
-    state = {"sat": 0, "fell": False, "reason": "", "t_fall": None, "t_replan": -math.inf}
+                                             "xi_err", "sway", "obstacle_contact", "obstacle_link", "obstacle_point", "sole_pts",
+                                             "swing_ref")}
+    # the trunk's planned drop from standing to walking: the pelvis of the posture of the walk's first double support
+    s0 = sw._s0
+    q_walk = ctl.solve_posture(q_stand, s0.stance, s0.task, None, s0.stance_sole_m)
+    pelvis_drop = float(fk0.pelvis_p_m[2] - model.fk(q_walk, s0.stance, None, s0.stance_sole_m).pelvis_p_m[2])
+    state = {"sat": 0, "fell": False, "reason": "", "t_fall": None, "t_replan": -math.inf, "z_fall": None}
 
     def law(t_s: float, fb) -> list[float]:
         q = from_sim_joints({n: f.pos_rad for n, f in zip(names, fb)})
@@ -539,7 +696,8 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
             loop.replan_pending = True
         if (opt.zmp_replan_margin_m is not None and not s.double_support
                 and t_s - state["t_replan"] >= opt.replan_interval_s):
-            zmp_meas = measured_zmp_m(out.fk, [boards.forces_N(force_nodes[leg]) for leg in (RIGHT, LEFT)])
+            zmp_meas = measured_zmp_m(out.fk, [boards.forces_N(force_nodes[leg]) for leg in (RIGHT, LEFT)],
+                                      corners_m=corners)
             if zmp_meas is not None:
                 loop.observe_zmp(zmp_meas, opt.zmp_replan_margin_m)  # outside: the next cycle replans
         ph = sw.phase(t_s)
@@ -559,9 +717,15 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         edge = math.nan
         if ss and ftot > 1e-6:
             edge = polygon_margin_m(zmp, _corners_hull(pts[loop.stance][:, :2]))
-        if box_id is not None:  # any contact of the robot with the obstacle (simulator side)
-            logs["obstacle_contact"].append(len(pb.getContactPoints(bodyA=world.body, bodyB=box_id,
-                                                                    physicsClientId=client)) > 0)
+        if box_id is not None:  # contacts of the robot with the obstacle (simulator side): the deepest one's
+            # link and world point, and the lowest sole corner of each foot (clearance over the box)
+            cps = pb.getContactPoints(bodyA=world.body, bodyB=box_id, physicsClientId=client)
+            logs["obstacle_contact"].append(len(cps) > 0)
+            deepest = min(cps, key=lambda c: c[8]) if cps else None
+            logs["obstacle_link"].append(deepest[3] if deepest else -2)
+            logs["obstacle_point"].append(deepest[5] if deepest else (math.nan,) * 3)
+            logs["sole_pts"].append(np.vstack([pts[RIGHT], pts[LEFT]]))
+            logs["swing_ref"].append(s.task.swing_p_m.copy())
         pos, rpy = world.base_pose()
         logs["t"].append(t_s)
         logs["cog_err"].append(float(np.linalg.norm(out.task_err[:3])))
@@ -581,12 +745,25 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         logs["fz"].append([float(loads[RIGHT].sum()), float(loads[LEFT].sum())])
         logs["phase"].append(ph)
         logs["steps"].append(sw.steps_done(t_s))
-        if not state["fell"] and (pos[2] < opt.fall_height_m or tilt > opt.fall_tilt_rad):
+        if state["z_fall"] is None:  # first cycle: standing
+            state["z_fall"] = min(opt.fall_height_m, pos[2] - pelvis_drop - opt.fall_drop_m)
+        z_fall = state["z_fall"]
+        if not state["fell"] and (pos[2] < z_fall or tilt > opt.fall_tilt_rad):
             state["fell"] = True
             state["t_fall"] = t_s
-            state["reason"] = (f"trunk height {pos[2]:.3f} m < {opt.fall_height_m} m" if pos[2] < opt.fall_height_m
+            state["reason"] = (f"trunk height {pos[2]:.3f} m < {z_fall:.3f} m" if pos[2] < z_fall
                                else f"tilt {tilt:.3f} rad > {opt.fall_tilt_rad} rad")
-        return list(to_sim_joints(out.qdd_ref_rad_s2)[n] for n in names)
+        qdd = out.qdd_ref_rad_s2
+        if opt.stance_roll_admittance is not None and ph == "walk":
+            fst = np.asarray(boards.forces_N(force_nodes[loop.stance]), dtype=float)  # SensForce, on the bus
+            if fst.sum() > opt.load_N:
+                k_a, band = opt.stance_roll_admittance
+                c_x = float(fst @ corners[:, 0]) / float(fst.sum())  # lateral CoP in the stance sole frame
+                excess = math.copysign(max(abs(c_x) - (half_width_sole - band), 0.0), c_x)
+                qdd = qdd.copy()
+                qdd[_ANKLE_ROLL[loop.stance]] -= k_a * excess
+        by_name = to_sim_joints(qdd)
+        return [by_name[n] for n in names]
 
     mini = MiniHost(host_bus, host_joints(rig), rig.host_period_s, rig.bus.mode is BusMode.FD, law,
                     refs_after_feedback=True, sensors=boards)

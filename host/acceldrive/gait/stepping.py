@@ -67,31 +67,44 @@ class SwingSample:
     hdd_m_s2: float
 
 
-def swing_tip(t_s: float, l_p_m: ArrayLike, l_ch_m: ArrayLike, T_s: float, h_f_m: float) -> SwingSample:
+def swing_tip(t_s: float, l_p_m: ArrayLike, l_ch_m: ArrayLike, T_s: float, h_f_m: float,
+              lift_s: float = 0.0) -> SwingSample:
     """Swing tip over one step of period T (eq. 2.31, 2.32): lifts off l_p and lands on l_ch
-    with zero velocity; the height peaks at h_f at T/2.  t is clipped to [0, T]."""
+    with zero velocity; the height peaks at h_f at T/2.  t is clipped to [0, T].
+
+    ``lift_s`` (0 in the thesis): lift then move -- the horizontal cosine of (2.31) runs over
+    [lift, T - lift] instead of [0, T], the height of (2.32) unchanged, so the sole rises and comes
+    down vertically for ``lift_s`` at each end (its orbital margin: obstacle.orbital_margin_m)."""
     require_positive("walking cycle T_s", T_s, "s")
+    if not 0.0 <= lift_s < T_s / 2.0:
+        raise InvalidParameter(f"swing lift time {lift_s} s must be in [0, T/2 = {T_s / 2.0}) s")
     t = float(np.clip(t_s, 0.0, T_s))
     lp, lc = np.asarray(l_p_m, dtype=float), np.asarray(l_ch_m, dtype=float)
     ws = lc - lp
-    a = np.pi / T_s
-    pos = ws / 2.0 * (1.0 - np.cos(a * t)) + lp
-    vel = ws / 2.0 * a * np.sin(a * t)
-    acc = ws / 2.0 * a * a * np.cos(a * t)
+    tm = t - lift_s  # time into the horizontal move
+    a = np.pi / (T_s - 2.0 * lift_s)
+    if lift_s > 0.0 and not 0.0 < tm < T_s - 2.0 * lift_s:  # vertical only: at rest on l_p or l_ch
+        pos, vel, acc = (lp.copy() if tm <= 0.0 else lc.copy()), np.zeros_like(ws), np.zeros_like(ws)
+    else:
+        pos = ws / 2.0 * (1.0 - np.cos(a * tm)) + lp
+        vel = ws / 2.0 * a * np.sin(a * tm)
+        acc = ws / 2.0 * a * a * np.cos(a * tm)
     b = 2.0 * np.pi / T_s
     return SwingSample(pos, vel, acc, h_f_m / 2.0 * (1.0 - np.cos(b * t)), h_f_m / 2.0 * b * np.sin(b * t),
                        h_f_m / 2.0 * b * b * np.cos(b * t))
 
 
 def swing_tip_cycle(t_s: float, l_im2: ArrayLike, l_i: ArrayLike, l_im1: ArrayLike, l_ip1: ArrayLike,
-                    t_single_s: float, t_double_s: float, h_f_m: float, overlap_s: float = 0.0) -> SwingSample:
+                    t_single_s: float, t_double_s: float, h_f_m: float, overlap_s: float = 0.0,
+                    lift_s: float = 0.0) -> SwingSample:
     """Swing tip over one VSP walking cycle, t from the middle of the current single support
     (eq. 2.56, 2.57): first the leg landing on l(i) (coming from l(i-2)) finishes its swing,
     it stays on l(i) through double support, then the other leg swings from l(i-1) to l(i+1).
 
     ``overlap_s`` (0 in the thesis): each swing starts that long before the single support and
     lands that long after it, i.e. lasts T_single + 2 overlap, so that the sole is off the ground
-    for the whole planned single support although a real leg unloads and lands with a lag."""
+    for the whole planned single support although a real leg unloads and lands with a lag.
+    ``lift_s``: :func:`swing_tip`'s lift then move."""
     require_positive("t_single_s", t_single_s, "s")
     require_positive("t_double_s", t_double_s, "s")
     ts, td, ov = t_single_s, t_double_s, overlap_s
@@ -99,11 +112,11 @@ def swing_tip_cycle(t_s: float, l_im2: ArrayLike, l_i: ArrayLike, l_im1: ArrayLi
         raise InvalidParameter(f"swing overlap {ov} s must be in [0, T_double/2 = {td / 2.0}) s")
     zero = np.zeros_like(np.asarray(l_i, dtype=float))
     if t_s < ts / 2.0 + ov:
-        s = swing_tip(t_s + ts / 2.0 + ov, l_im2, l_i, ts + 2.0 * ov, h_f_m)
+        s = swing_tip(t_s + ts / 2.0 + ov, l_im2, l_i, ts + 2.0 * ov, h_f_m, lift_s)
     elif t_s <= ts / 2.0 + td - ov:
         return SwingSample(np.asarray(l_i, dtype=float).copy(), zero, zero.copy(), 0.0, 0.0, 0.0)
     else:
-        s = swing_tip(t_s - td - ts / 2.0 + ov, l_im1, l_ip1, ts + 2.0 * ov, h_f_m)
+        s = swing_tip(t_s - td - ts / 2.0 + ov, l_im1, l_ip1, ts + 2.0 * ov, h_f_m, lift_s)
     return s
 
 

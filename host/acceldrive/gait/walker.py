@@ -73,6 +73,9 @@ class WalkParams:
     #: each swing lifts off this long before the planned single support and lands this long after it
     #: (stepping.swing_tip_cycle; 0 in the thesis); the stance changes over at the lift-off
     swing_overlap_s: float = 0.0
+    #: lift then move (stepping.swing_tip): the first and the last this long of each swing are vertical only;
+    #: 0 in the thesis.  The obstacle plan's orbital margin (2.62) follows it (obstacle.orbital_margin_m)
+    swing_lift_s: float = 0.0
 
     @property
     def h_m(self) -> float:
@@ -362,7 +365,8 @@ class VspWalker:
             (self.cycles[c + 1].redirect, tau - p.t_cycle_s) if c + 1 < self.n_cycles else (None, tau))
         l_land = F[c + 2] if cp.redirect is None else F[c + 2] - cp.redirect[2]
         l_next = F[c + 3] if red is None or tau <= lift else F[c + 3] - red[2]
-        sw = swing_tip_cycle(tau, F[c], l_land, F[c + 1], l_next, p.t_single_s, p.t_double_s, p.swing_height_m, ov)
+        sw = swing_tip_cycle(tau, F[c], l_land, F[c + 1], l_next, p.t_single_s, p.t_double_s, p.swing_height_m, ov,
+                             p.swing_lift_s)
         if red is not None:
             t0, t1, off = red
             sg = min(max((tau_red - t0) / (t1 - t0), 0.0), 1.0)
