@@ -4,7 +4,17 @@ Two runs of the same walk (rig biped2d_slope, drives = firmware core, frames ove
 feet's SensForce frames on the bus): environmental modes (compliance on the pitching mode, 2.74-2.75)
 and plain position control.  Prints the Table 2.7-like table of each (heaving and pitching modes per
 step, the simulator's truth beside them, peak forces of each landing) and the peak contact force
-comparison (the seed: compliance on the pitching mode reduced the collision).
+comparison (the seed: compliance on the pitching mode reduced the collision).  The forces are the
+simulator's sensor values at the host rate.  The rig's soles have rubber pads (``[[contact]]``, 5e4 N/m and
+300 N s/m per point), which spread a landing over 9-25 ms: the host-rate peaks agree with a physics-rate
+(10 kHz) measurement within 1.5 N and move by under 1 % over timing changes of a few ms.  (With rigid soles
+an impact lasted one physics step, 0.1 ms, and was in a sample or not: the peaks moved by kN.)
+
+Measured (rotor_body, pads; about 250 s CPU for the two runs): neither run falls, 7 landings each, no
+saturated cycle; largest 10 ms mean of the landing toe's force 110.4 N (modes) vs 129.5 N (position
+control), ratio 0.85, lower at all 7 landings; heel + toe 126.0 vs 196.6 N (0.64); raw toe 127.5 vs
+132.9 N (0.96).  Pitching estimates 0.004 .. 0.160 rad, at most 0.015 rad from the foot's pitch
+(slopewalk's module docstring says where that comes from).
 
     .venv/bin/python tests/bench/bench_gait_slope.py [--steps N]
 """
@@ -41,6 +51,14 @@ def main() -> int:
 
     def peak(r, attr):
         return max([getattr(s, attr) for s in r.steps] or [0.0])
+    print("\nper landing, largest 10 ms mean of the 1 kHz force samples [N]   modes: toe   sum   position: toe   sum")
+    for sa, sb in zip(a.steps, b.steps):
+        print(f"  step {sa.step} ({sa.leg}){'':44s} {sa.peak_toe_10ms_N:11.1f} {sa.peak_total_10ms_N:6.1f} "
+              f"{sb.peak_toe_10ms_N:15.1f} {sb.peak_total_10ms_N:6.1f}")
+    for label, r in (("modes", a), ("position control", b)):
+        err = max([abs(s.pitch_rad - s.true_pitch_rad) for s in r.steps if s.pitch_rad is not None] or [float("nan")])
+        print(f"{label}: fell {r.fell}, landings {sum(s.t_double_s is not None for s in r.steps)}, saturated cycles "
+              f"{r.saturated_cycles}, largest |pitching estimate - foot pitch| {err:.4f} rad, CPU {r.cpu_s:.1f} s")
     print("\npeak contact force of the landing feet     modes     position   ratio")
     for label, attr in (("toe, raw at 1 kHz [N]", "peak_toe_N"), ("toe, 10 ms mean [N]", "peak_toe_10ms_N"),
                         ("heel + toe, raw [N]", "peak_total_N"), ("heel + toe, 10 ms mean [N]", "peak_total_10ms_N")):

@@ -4,7 +4,8 @@ The full walk (rig biped2d_slope, Table 2.6 timing, seven steps) is tests/bench/
 one step lands wholly on the slope: the rig's standing pose is changed to the right foot 0.16 m behind
 the left one and the slope (10 degrees, unknown to the controller) lies under the right foot's lane only,
 starting just past its toe; the right foot swings 0.32 m onto it.  Shorter phases (1.0 s double, 1.5 s
-single support).  Drives = firmware core, SensForce frames on the emulated bus.
+single support).  Drives = firmware core, SensForce frames on the emulated bus; the rig's soles have
+rubber pads ([[contact]] in biped2d_slope.toml).
 """
 
 import math
@@ -50,7 +51,7 @@ size_m = [1.0, 0.12, 0.2]
 def landings(tmp_path_factory):
     rig = _lane_slope_rig(tmp_path_factory.mktemp("rig"))
     opt = SlopeWalkOptions(rig=rig, n_steps=1, t_single_s=1.5, t_double_s=1.0, t_lower_s=0.6, step_m=0.16,
-                           waist_height_m=0.28, final_double_s=0.6)
+                           waist_height_m=0.28, final_double_s=0.3)
     return {comp: run_slope_walk(replace(opt, compliance=comp)) for comp in (True, False)}
 
 
@@ -61,19 +62,42 @@ def test_pitching_mode_estimate_on_the_unknown_slope(landings):
     (s,) = r.steps
     assert s.leg == "r" and s.t_contact_s is not None and s.t_double_s is not None, r.table()
     assert "P_p=" in s.double_reason  # the position modes extracted on entering double support
-    # Table 2.7: 0.158 .. 0.197 rad once on the slope; the simulator's own foot pitch is the truth here
-    assert s.pitch_rad == pytest.approx(SLOPE_RAD, abs=0.03), r.table()
-    assert s.pitch_rad == pytest.approx(s.true_pitch_rad, abs=0.01), r.table()
-    assert s.heave_m == pytest.approx(s.true_heave_m, abs=0.005), r.table()
+    # Table 2.7: 0.158 .. 0.197 rad once on the slope.  The heel lands near the slope's foot (measured: the
+    # foot's pitch 0.1742 rad on its pads; 0.146 with an earlier bus timing, the heel on the edge), so the
+    # simulator's own foot pitch is the truth here
+    assert 0.13 < s.true_pitch_rad < SLOPE_RAD + 0.005, r.table()
+    assert s.pitch_rad == pytest.approx(s.true_pitch_rad, abs=0.005), r.table()  # measured 0.0017 rad
+    # measured 1.2 mm: the stance foot rocks 0.014 rad on its pad while the other lands (rigid soles: 0.1 mm)
+    assert s.heave_m == pytest.approx(s.true_heave_m, abs=0.002), r.table()
+    assert r.saturated_cycles == 0, r.table()  # the swing ankle kept off its stop
 
 
 def test_pitching_compliance_lowers_the_landing_force(landings):
     soft, stiff = landings[True], landings[False]
-    assert not stiff.fell, stiff.table()
+    assert not stiff.fell and stiff.done, stiff.table()
     (a,), (b,) = soft.steps, stiff.steps
-    # plain position control presses the toe into the slope it does not know; the modes yield
-    assert a.peak_toe_10ms_N < 0.8 * b.peak_toe_10ms_N, soft.table() + "\n" + stiff.table()  # measured 208 vs 345 N
-    assert b.double_reason.startswith("timeout")  # F_p never returned to zero under position control
+    ls, lp = soft.log, stiff.log
+    # the toe-side compliance (2.74 on max(F_p, 0)) has no input until the toe touches: both runs are the
+    # same run up to that host cycle, its force sample included
+    i_toe = int(np.argmax((ls["t"] > a.t_contact_s) & (ls["f"][:, 3] > 10.0)))
+    assert i_toe > 0 and np.array_equal(ls["f"][:i_toe + 1], lp["f"][:i_toe + 1])
+    # the soles' rubber pads (rig [[contact]]) spread the toe's impact over many host cycles, so the 1 kHz
+    # samples resolve it (measured: above half its peak for 15 / 20 ms at the physics rate, modes / position)
+    w = (lp["t"] >= b.t_contact_s) & (lp["t"] <= b.t_double_s)
+    assert np.count_nonzero(lp["f"][w, 3] > 0.5 * b.peak_toe_N) >= 8, stiff.table()
+    # and the compliance yields within it: the seed's lower collision force.  Measured toe 10 ms mean 189.4
+    # vs 213.4 N (0.888; 0.881-0.889 over T_single + 0, 1, 2, 4, 6, 8 ms; physics-rate 10 ms means 0.877-
+    # 0.884), raw 214.0 vs 222.5 N (0.945-0.962); with rigid soles both runs met the same 23 kN step
+    assert a.peak_toe_10ms_N < 0.93 * b.peak_toe_10ms_N, soft.table() + "\n" + stiff.table()
+    assert a.peak_toe_N < 0.99 * b.peak_toe_N, soft.table() + "\n" + stiff.table()
+    # the modes end CONTACT as the toe lands (F_p back to zero); position control turns the foot to the
+    # ground it assumed (flat) and keeps pressing its toe into the slope (F_p = 64 N at the timeout), which
+    # rocks the stance foot on its pad (measured 0.045 vs 0.014 rad) and spoils its estimate (0.127 vs 0.163)
+    assert "back to zero" in a.double_reason and "timeout" in b.double_reason, soft.table() + "\n" + stiff.table()
+    i_x = int(np.searchsorted(lp["t"], b.t_double_s))
+    heel, toe = lp["fbus"][i_x, 2:4]  # the sample the timeout was decided on
+    assert (toe - heel) / 2.0 > 30.0, stiff.table()
+    assert b.stance_rock_rad > 2.0 * a.stance_rock_rad, soft.table() + "\n" + stiff.table()
 
 
 def test_phase_sequence_and_bad_options(capsys):
@@ -85,6 +109,8 @@ def test_phase_sequence_and_bad_options(capsys):
         SlopeWalkOptions(waist_height_m=0.5).check()
     with pytest.raises(InvalidParameter, match="force_source must be 'bus' or 'sim'"):
         SlopeWalkOptions(force_source="truth").check()
+    with pytest.raises(InvalidParameter, match=r"ankle_range_rad \(-1.2, 1.2\) must hold 0 with ankle_margin_rad 1.5"):
+        SlopeWalkOptions(ankle_margin_rad=1.5).check()
     assert [p.name for p in Phase] == ["SINGLE", "CONTACT", "DOUBLE"]
     ap = argparse.ArgumentParser()
     register_slope(ap.add_subparsers())

@@ -101,6 +101,7 @@ class EventPhaseMachine:
 
     contact_heave_N: float = 10.0
     contact_pitch_N: float = 10.0
+    #: |F_p| below this with the toe carrying more than this: the toe has landed (CONTACT -> DOUBLE)
     pitch_zero_N: float = 3.0
     #: CONTACT -> DOUBLE after this long in CONTACT even if F_p has not returned to zero (None: never).
     #: Plain position control (no compliance on the pitching mode) keeps the toe pressed into a slope it
@@ -116,7 +117,7 @@ class EventPhaseMachine:
         fh, fp = modes_2(f_toe_N, f_heel_N)
         if self.phase is Phase.SINGLE and (abs(fh) > self.contact_heave_N or abs(fp) > self.contact_pitch_N):
             self._go(t_s, Phase.CONTACT, f"force modes F_h={float(fh):.1f} N, F_p={float(fp):.1f} N")
-        elif self.phase is Phase.CONTACT and abs(fp) < self.pitch_zero_N and f_toe_N > 0.0:
+        elif self.phase is Phase.CONTACT and abs(fp) < self.pitch_zero_N and f_toe_N > self.pitch_zero_N:
             ph, pp = modes_2(z_toe_m, z_heel_m)
             self.position_modes = (float(ph), float(pp))
             self._go(t_s, Phase.DOUBLE, f"F_p={float(fp):.2f} N back to zero; P_h={float(ph):.4f} m, P_p={float(pp):.4f} m")

@@ -9,7 +9,8 @@ BENCH_TARGETS += bench-gait
 
 # The 10-DOF biped on the simulator over the emulated CAN bus: 20 steps with the real-time factor next to
 # bare pybullet, the Fig. 2-15 push with and without stepping-point modification (largest impulse survived),
-# the Table 2.3 spanner and a box too tall to step over (about 15 minutes of CPU on this machine).
+# the Table 2.3 spanner (refused by the reach check with the default gait, stepped over with simwalk.spanner_options)
+# and a box too tall to step over (about 17 minutes of CPU on this machine).
 .PHONY: bench-gait-walk
 bench-gait-walk: setup $(BUILD_ALL)
 	@$(PY) tests/bench/bench_gait.py --sim
@@ -17,7 +18,8 @@ bench-gait-walk: setup $(BUILD_ALL)
 BENCH_TARGETS += bench-gait-walk
 
 # The 2-D biped from flat ground onto the unknown 10 degree slope (thesis 2.6, Table 2.7) with environmental
-# modes, and the same run under plain position control: pitching estimates per step, peak contact forces.
+# modes, and the same run under plain position control: pitching estimates per step, peak contact forces
+# (rig with rotor_model = "rotor_body" and padded soles: about 250 s CPU for the two runs).
 .PHONY: bench-gait-slope
 bench-gait-slope: setup $(BUILD_ALL)
 	@$(PY) tests/bench/bench_gait_slope.py

@@ -39,10 +39,14 @@ Phases (event driven, :class:`~acceldrive.gait.envmode.EventPhaseMachine` on the
           at most ``search_depth_m``.  CONTACT when the force heaving or pitching mode passes its threshold.
   CONTACT the heel is held where it touched; the foot pitch command turns the foot flat on the assumed
           ground over ``t_lower_s``; with compliance, (2.74) driven by the force pitching mode displaces
-          the pitch command (2.75 as read in envmode: the ankle's command moved by q_c).  Once the turn is
-          over, DOUBLE when F_p is back near zero with the toe loaded (the toe landed), or after
-          ``contact_timeout_s`` (the machine's documented fallback: under plain position control F_p need
-          not return to zero).  The position modes (P_h, P_p) of the heel and toe points are extracted then.
+          the pitch command (2.75 as read in envmode: the ankle's command moved by q_c).  DOUBLE when F_p
+          is back near zero with the toe loaded (the toe landed), even before the turn is over: on a
+          rising ground the toe lands early, and waiting for the end of the turn kept the foot turning
+          into the slope, which lifted the stance foot's toe and tilted the frame the modes are taken in
+          (measured, rotor_body rig: the stance foot turned 0.016-0.025 rad per landing, the pitching
+          estimate fell 0.06 rad short of the foot's by step 4).  Or DOUBLE after ``contact_timeout_s``
+          (the machine's documented fallback: F_p need not return to zero).  The position modes (P_h,
+          P_p) of the heel and toe points are extracted then.
   DOUBLE  support exchange at once: the landed foot becomes the stance foot at its kinematic pose (from the
           old stance frame while both feet are down: its position modes), so the frame is the foot the hip
           moves onto.  The hip moves to above the centre of that foot, at H_waist above the ground height
@@ -52,18 +56,29 @@ Phases (event driven, :class:`~acceldrive.gait.envmode.EventPhaseMachine` on the
 
 Compliance, toe side only (a reading, measured):  (2.74) with F_p as printed is driven negative by the
 heel's load alone during the contact phase, which turns the toe down faster than the plan, and the toe
-strikes the ground.  Landing on the lane slope of tests/gait/test_gait_slope_sim.py, largest 10 ms mean of
-the toe force: plain position control 345 N; F_p as printed 419 N (M_c, D_c, K_c, K_f = 1, 80, 10, 1) or
-385 N (1, 300, 30, 1); max(F_p, 0), the foot yielding only to the toe's load, 208 N (1, 80, 10, 1).  The
-default is the last; ``compliance_toe_side_only=False`` restores the printed form.
+strikes the ground harder.  Landing on the lane slope of tests/gait/test_gait_slope_sim.py (rotor_body rig,
+rigid soles, before the rig had pads), largest 10 ms mean of the toe force at the physics rate (10 kHz, a
+diagnostic outside the repo): plain position control 350 N; F_p as printed 412 N (M_c, D_c, K_c, K_f = 1,
+80, 10, 1) or 350 N (1, 300, 30, 1); max(F_p, 0), the foot yielding only to the toe's load, 329 N (1, 80,
+10, 1).  The default is the last; ``compliance_toe_side_only=False`` restores the printed form.
 
-Measured, the full walk (``make bench-gait-slope``, figures in the helper's report):  7 steps without a
-fall, the pitching estimate 0.000, 0.050, 0.104, 0.173, 0.204, 0.204, 0.204 rad with the simulator's foot
-pitch 0.000, 0.050, 0.071, 0.126, 0.175, 0.175, 0.175 beside it (Table 2.7: 0, 0.002, 0.010, 0.118, 0.158,
-0.197, 0.177): the error of a step is carried to the next, as the thesis notes.  The peak contact forces of the
-whole walk are *not* lower than plain position control's (10 ms toe 707 N against 641 N; that run falls in
-step 7).  Table 2.5's gains K_p = 900, K_v = 60 do not walk this rig (``kp_1_s2``); 100, 20 do.  The hip
-drives need a smaller nominal inertia than the rig default (biped2d_slope.toml, [defaults.drive] note).
+Measured, the full walk (``make bench-gait-slope``; rig biped2d_slope: ``rotor_model = "rotor_body"``,
+soles with rubber pads of 5e4 N/m and 300 N s/m per contact point, the rig's ``[[contact]]``): 7 steps
+without a fall in both runs, no host cycle with a drive at its current clamp; the pitching estimate 0.004,
+0.068, 0.125, 0.159, 0.160, 0.160, 0.160 rad against the simulator's foot pitch -0.002, 0.059, 0.128,
+0.174, 0.172, 0.172, 0.172 (Table 2.7: 0, 0.002, 0.010, 0.118, 0.158, 0.197, 0.177).  The 0.015 rad
+shortfall comes in at steps 3-4: the stance foot, across the slope's edge, turns 0.012 rad on its pads as
+it takes the weight after its pose was fixed at its landing, and every later frame is chained to it (on
+the slope the stance foot turns at most 0.0024 rad; with rigid soles the estimate was within 0.003 rad).
+The seed's lower collision force is reproduced: the largest 10 ms mean of the landing toe's force over
+the walk is 110 N with the modes against 130 N under position control (0.85; heel + toe 126 / 197 N,
+0.64), lower at every one of the 7 landings, and the host-rate figures agree with a physics-rate (10 kHz)
+measurement within 1.5 N.  The pads spread a landing over 9-25 ms (the toe above half its peak), so the
+toe-side compliance yields within the impact; with rigid soles each first toe touch was one 0.1 ms physics
+step of 2-23 kN, the same in both runs, which a 1 kHz sample held or missed.  Position control turns the
+foot to the ground it assumed and presses its toe into the slope until the contact timeout (step 2: F_p
+still 19 N after 1.4 s; the lane landing of the tests: 64 N).  Table 2.5's gains K_p = 900, K_v = 60 do not walk this rig (``kp_1_s2``, measured on the
+child_link model); 100, 20 do.
 
 Assumed (not in the thesis; the URDF's legs are 0.16 + 0.16 m with the sole 0.05 m under the ankle, so
 Table 2.6's H_waist 0.50 m and swing height 0.15 m are out of reach):  H_waist 0.31 m (sole to hip), swing
@@ -71,10 +86,11 @@ height 0.04 m, step 0.10 m between the feet (each swing moves its foot W = 0.20 
 length; the first step, from the feet side by side, 0.10 m), contact-phase turn 0.8 s, heel-strike tilt
 20 degrees.  Timing defaults to Table 2.6 (3.6 s single, 2.4 s double support).
 
-Peak contact forces (the seed: compliance on the pitching mode reduced the collision) are taken from the
-simulator's sensor truth at the host rate over each landing (its CONTACT phase, ``landing_window_s``
-into DOUBLE), raw and as the largest 10 ms mean (pybullet's contact force has single-sample spikes of
-kN at impact).
+Peak contact forces (the seed: compliance on the pitching mode reduced the collision impulse) are taken
+from the simulator's sensor truth at the host rate over each landing (its CONTACT phase,
+``landing_window_s`` into DOUBLE), raw and as the largest 10 ms mean of those samples.  They mean
+something only on soles that spread the impact over several host cycles (the rig's pads): pybullet's
+rigid contact gives single-physics-step spikes of kN at impact, which a 1 kHz sample holds or misses.
 """
 
 from __future__ import annotations
@@ -251,6 +267,13 @@ class SlopeWalkOptions:
     #: drive (2.74) with the toe side of F_p only, max(F_p, 0): the foot yields to the toe's load and does
     #: not turn toe-down under the heel's (module docstring, "Compliance").  False: F_p as printed
     compliance_toe_side_only: bool = True
+    #: the rear knee's least bend at the hip endpoint of the double support (its hip height is capped by
+    #: the rear leg's reach; on flat ground the cap is not reached: the rear knee ends at 0.73-0.84 rad)
+    min_knee_rad: float = 0.6
+    #: the ankle joints' range (biped2d.urdf: -1.2 .. 1.2 rad) and the margin the swing foot's pitch
+    #: command keeps from it (SlopeController._keep_ankle_in_range)
+    ankle_range_rad: tuple[float, float] = (-1.2, 1.2)
+    ankle_margin_rad: float = 0.05
     t_max_s: float | None = None  # stop early (simulated time)
     final_double_s: float | None = None  # the double support after the last landing (None: T_double)
     rig: str = "biped2d_slope"
@@ -269,6 +292,12 @@ class SlopeWalkOptions:
                      "search_depth_m", "kp_1_s2", "kv_1_s", "contact_timeout_s", "pitch_zero_N",
                      "contact_threshold_N", "chunk_s"):
             require_positive(name, float(getattr(self, name)), "")
+        if not 0.0 < self.min_knee_rad < math.pi / 2:
+            raise InvalidParameter(f"min_knee_rad must be in (0, pi/2), got {self.min_knee_rad}")
+        lo, hi = self.ankle_range_rad
+        if not (lo < 0.0 < hi and 0.0 <= self.ankle_margin_rad < min(-lo, hi)):
+            raise InvalidParameter(f"ankle_range_rad {self.ankle_range_rad} must hold 0 with ankle_margin_rad "
+                                   f"{self.ankle_margin_rad} inside it")
         if not 0.0 <= self.ds_foot_scale <= 1.0:
             raise InvalidParameter(f"ds_foot_scale must be in [0, 1], got {self.ds_foot_scale}")
         if not 0.0 <= self.heel_strike_tilt_rad < math.pi / 3:
@@ -300,6 +329,9 @@ class StepRecord:
     peak_total_N: float = 0.0
     peak_toe_10ms_N: float = 0.0  # the same averaged over 10 ms
     peak_total_10ms_N: float = 0.0
+    #: simulator: how far the stance foot turned (max - min of its pitch) from the heel contact to the
+    #: extraction; the controller takes it as fixed, so this goes into the pitching estimate
+    stance_rock_rad: float = 0.0
 
 
 class SlopeController:
@@ -341,7 +373,16 @@ class SlopeController:
         heave, _ = modes_2(toe_f[1], heel_f[1])
         centre_x = float(ankle_f[0] + _rot(pitch_f, self.m.centre_local_m)[0])
         self._hip_from = (float(y[0]), float(y[1]))
-        self._hip_to = hip_endpoint_m(centre_x, float(heave), self.opt.waist_height_m)
+        hx, hz = hip_endpoint_m(centre_x, float(heave), self.opt.waist_height_m)
+        # the rear leg keeps its knee bent by min_knee_rad: uphill the rear foot is lower by the slope's
+        # rise between the feet, and H_waist above the fore foot's ground stretched the rear knee onto its
+        # stop (measured, 10 degrees: knee -0.1 rad at 43 s, the rear foot slipped, a fall backwards)
+        ankle_r = self.m.foot_pose(q, self.stance, self.ankle_st, self.pitch_st)[0]
+        reach = (self.m.thigh_m + self.m.shank_m) * math.cos(self.opt.min_knee_rad / 2.0)
+        dx = hx - float(ankle_r[0])
+        if abs(dx) < reach:
+            hz = min(hz, float(ankle_r[1]) + math.sqrt(reach * reach - dx * dx))
+        self._hip_to = (hx, hz)
         self._hold_foot = y[3:6].copy()
 
     def _start_single(self, t: float, q: np.ndarray) -> None:
@@ -408,6 +449,21 @@ class SlopeController:
             ac[5] -= self.comp.qdd_rad_s2
         return pc, vc, ac, 1.0
 
+    def _keep_ankle_in_range(self, q: np.ndarray, qd: np.ndarray, pc: np.ndarray, vc: np.ndarray,
+                             ac: np.ndarray) -> None:
+        """Limit the swing foot's pitch command to what its ankle reaches (``ankle_range_rad`` less
+        ``ankle_margin_rad``), given the shank's measured pitch: the toe-up tilt of the rear foot would
+        drive the ankle into its stop (measured, rotor_body rig: 3,500 cycles per run with the current
+        clamped, the DOB pushing on the stop)."""
+        lo, hi = self.opt.ankle_range_rad
+        m = self.opt.ankle_margin_rad
+        qo = np.concatenate([_split(q, self.stance), _split(q, _other(self.stance))])
+        qdo = np.concatenate([_split(qd, self.stance), _split(qd, _other(self.stance))])
+        shank, shank_d = self.pitch_st + float(_A[4] @ qo), float(_A[4] @ qdo)
+        bound = min(max(pc[5] - shank, lo + m), hi - m)
+        if bound != pc[5] - shank:  # hold the ankle at the bound: the foot turns with the shank
+            pc[5], vc[5], ac[5] = shank + bound, shank_d, 0.0
+
     # ---- one host cycle ----------------------------------------------------------------------------
     def cycle(self, t: float, q: np.ndarray, qd: np.ndarray, forces: dict[str, tuple[float, float]]) -> np.ndarray:
         """Joint acceleration references (rig order) from the joint state and the feet's (heel, toe) forces."""
@@ -438,7 +494,7 @@ class SlopeController:
             if self.comp is not None:
                 _, f_p = modes_2(f_toe, f_heel)
                 self.comp.step(max(float(f_p), 0.0) if o.compliance_toe_side_only else float(f_p))
-            if tau >= o.t_lower_s and self.machine.update(t, f_toe, f_heel, toe[1], heel[1], False) is Phase.DOUBLE:
+            if self.machine.update(t, f_toe, f_heel, toe[1], heel[1], False) is Phase.DOUBLE:
                 rec = self.steps[-1]
                 rec.t_double_s = t
                 rec.double_reason = self.machine.events[-1].reason
@@ -448,6 +504,8 @@ class SlopeController:
                 self._start_double(t, q)
                 y, J, jdqd, toe = self.m.tasks(q, qd, self.stance, self.ankle_st, self.pitch_st)
         pc, vc, ac, sw_scale = self._refs(t)
+        if self.phase is not Phase.DOUBLE:
+            self._keep_ankle_in_range(q, qd, pc, vc, ac)
         e = pc - y
         e[2] = math.remainder(e[2], 2 * math.pi)
         ed = vc - J @ qd
@@ -486,16 +544,16 @@ class SlopeWalkResult:
     def table(self) -> str:
         """Table 2.7's columns (heaving, pitching per step) with the simulator's truth and the peak forces."""
         hdr = (f"{'step':>4s} {'leg':>3s} {'t_contact':>9s} {'heave P_h':>10s} {'true':>8s} {'pitch':>8s} "
-               f"{'true':>8s} {'peak toe':>9s} {'peak heel':>9s} {'toe 10ms':>9s} {'sum 10ms':>9s}  phase change")
+               f"{'true':>8s} {'rock':>6s} {'peak toe':>9s} {'peak heel':>9s} {'toe 10ms':>9s} {'sum 10ms':>9s}  phase change")
         lines = [hdr, f"{'':>4s} {'':>3s} {'[s]':>9s} {'[m]':>10s} {'[m]':>8s} {'[rad]':>8s} {'[rad]':>8s} "
-                      f"{'[N]':>9s} {'[N]':>9s} {'[N]':>9s} {'[N]':>9s}"]
+                      f"{'[rad]':>6s} {'[N]':>9s} {'[N]':>9s} {'[N]':>9s} {'[N]':>9s}"]
 
         def f(v, fmt):
             return format(v, fmt) if v is not None else "-"
         for s in self.steps:
             lines.append(f"{s.step:4d} {s.leg:>3s} {f(s.t_contact_s, '9.3f'):>9s} {f(s.heave_m, '10.5f'):>10s} "
                          f"{f(s.true_heave_m, '8.5f'):>8s} {f(s.pitch_rad, '8.5f'):>8s} {f(s.true_pitch_rad, '8.5f'):>8s} "
-                         f"{s.peak_toe_N:9.1f} {s.peak_heel_N:9.1f} {s.peak_toe_10ms_N:9.1f} {s.peak_total_10ms_N:9.1f}  "
+                         f"{s.stance_rock_rad:6.3f} {s.peak_toe_N:9.1f} {s.peak_heel_N:9.1f} {s.peak_toe_10ms_N:9.1f} {s.peak_total_10ms_N:9.1f}  "
                          f"{s.double_reason}")
         lines.append(f"fell: {self.fell}" + (f" at {self.fall_time_s:.2f} s ({self.fall_reason})" if self.fell else "")
                      + f"; all steps done: {self.done}; simulated {self.t_end_s:.2f} s; peak toe {self.peak_toe_N:.1f} N, "
@@ -638,8 +696,8 @@ def _ground_z(rig, x_m: float) -> float:
 
 def _evaluate(steps: list[StepRecord], lg: dict[str, np.ndarray], opt: SlopeWalkOptions) -> None:
     """Peak forces of each landing (raw at the host rate and over 10 ms, what a load cell of about 100 Hz
-    bandwidth gives: pybullet's contact force has single-sample spikes at impact) and the simulator's pitch
-    and heave of the landed foot when the controller extracted its modes."""
+    bandwidth gives; on rigid soles pybullet's contact force has single-step spikes at impact, module
+    docstring) and the simulator's pitch and heave of the landed foot when the controller extracted its modes."""
     t = lg["t"]
     if not t.size:
         return
@@ -650,7 +708,10 @@ def _evaluate(steps: list[StepRecord], lg: dict[str, np.ndarray], opt: SlopeWalk
             s.true_pitch_rad, s.true_heave_m = (float(v) for v in lg["feet"][i, col:col + 2])
         if s.t_contact_s is None:
             continue
-        end = (s.t_double_s if s.t_double_s is not None else t[-1]) + opt.landing_window_s
+        t_x = s.t_double_s if s.t_double_s is not None else t[-1]
+        rock = lg["feet"][(t >= s.t_contact_s) & (t <= t_x), 2 - col]  # the other (stance) foot's pitch
+        s.stance_rock_rad = float(rock.max() - rock.min()) if rock.size else 0.0
+        end = t_x + opt.landing_window_s
         w = (t >= s.t_contact_s - 0.05) & (t <= end)
         f = lg["f"][w]
         s.peak_heel_N = float(f[:, col].max())
