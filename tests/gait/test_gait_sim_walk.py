@@ -6,7 +6,9 @@ trunk pose, which the controller never sees.  Bounds are set from measured runs 
 the comments: SimWalkOptions of the time, this machine) with margin.  Over 20 steps with the current
 defaults the ZMP is in the stance sole (edges included) for 100.0 % of single support and at least
 1 mm inside its edges for 97.9 % (80.0 % without the stance roll admittance: the sole rolls on an edge),
-see simwalk's docstring and `make bench-gait-walk`.  A second short run pushes the trunk (stepping-point modification).
+see simwalk's docstring and `make bench-gait-walk`; a 20-step run with Fig. 2-15's 2 N s push at 9.5 s asserts
+that (walk20_pushed).  A short run pushes the trunk 10 N s (stepping-point modification), and one steps over
+the Table 2.3 spanner.
 """
 
 import numpy as np
@@ -45,7 +47,7 @@ def test_sim_walk_cog_error_and_zmp(walk2):
     assert r.walk_cog_err_max_m < 0.040  # measured 22.3 mm
     assert r.walk_cog_err_rms_m < 0.015  # measured 8.8 mm
     assert r.single_support_samples >= 1500  # 2 steps x 0.8 s planned single support at 1 kHz
-    assert r.zmp_inside_fraction >= 0.65  # measured 0.763 (issue's target 0.95 not reached)
+    assert r.zmp_inside_fraction >= 0.95  # measured 1.000 (edges count; 20 steps: test_sim_twenty_steps_...)
     # at least 1 mm inside the stance sole's edges (not rolling on one): the stance roll admittance keeps the
     # CoP off the lateral edges -- measured 0.903 with it (the default), 0.578 without (SimWalkOptions'
     # stance_roll_admittance=None, same run)
@@ -124,3 +126,35 @@ def test_sim_spanner_is_stepped_over_with_no_foot_touching_it():
     assert not res.fell, res.fall_reason
     assert res.obstacle_contact_cycles == 0
     assert res.steps >= 14
+
+
+@pytest.fixture(scope="module")
+def walk20_pushed():
+    """Issue 6's steady walk and Fig. 2-15's shove in one run: 20 steps on flat ground, a 2 N s lateral push on the
+    trunk at t = 9.5 s (in step 4's single support), stepping-point modification on (60 mm band).  About 30 s
+    simulated, 67 s of CPU."""
+    return run_sim_walk(SimWalkOptions(n_steps=20, impulses=((9.5, (2.0, 0.0, 0.0)),), shove_replan_xi_m=0.06))
+
+
+def test_sim_twenty_steps_without_falling_zmp_in_the_sole(walk20_pushed):
+    r = walk20_pushed
+    assert not r.fell, r.fall_reason
+    assert r.steps >= 20 and r.saturated_cycles == 0
+    assert r.single_support_samples >= 20 * 800 * 0.95  # ms of single support evaluated (measured 16000)
+    assert r.zmp_inside_fraction >= 0.95  # issue 6: measured 1.000 of single support
+    assert r.zmp_off_edge_fraction >= 0.95  # and at least 1 mm inside the sole's edges: measured 0.972
+    assert r.walk_cog_err_max_m < 0.025 and r.walk_cog_err_rms_m < 0.010  # m: measured 15.0 / 7.0 mm
+
+
+def test_sim_fig_2_15_push_back_on_the_trajectory_within_three_steps(walk20_pushed):
+    """The COG tracking error |COG_ref - COG| of each of the three steps after the push's step is within the
+    level of the three steps before it (measured max per step, mm: before 15.02, 11.48, 14.65; the push's step
+    12.24; after 11.91, 13.44, 12.82).  The push stays inside the modification's band (no replanning needed,
+    as with the footholds fixed: `make bench-gait-walk` shove table); a 10 N s push that leaves it is replanned
+    (test_sim_push_recovered_by_stepping_point_modification)."""
+    r = walk20_pushed
+    t, step, err = r.log["t"], r.log["steps"], r.log["cog_err"]
+    s_push = step[int(np.searchsorted(t, 9.5))]
+    per_step = {k: float(np.max(err[step == k])) for k in range(s_push - 3, s_push + 4)}
+    before = max(per_step[k] for k in range(s_push - 3, s_push))
+    assert all(per_step[k] <= 1.1 * before for k in range(s_push + 1, s_push + 4)), per_step
