@@ -11,6 +11,7 @@ passes between them.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +40,32 @@ def host_joints(rig: Rig) -> list[HostJoint]:
 
 def new_channel() -> str:
     return f"acceldrive-sim-{os.getpid()}-{next(_channel_ids)}"
+
+
+def run_inline_chunks(sim: Simulator, mini: MiniHost, link: PipeLink, host_bus: can.BusABC, client: int,
+                      duration_s: float, chunk_s: float, stop: Callable[[], bool] = lambda: False) -> dict[str, Any]:
+    """Run ``mini`` inline in the simulator's thread (FEEDBACK cycle order: references after this cycle's
+    feedback) for up to ``duration_s`` in chunks of ``chunk_s``, until the host fails or ``stop()``; then close
+    the simulator, the link, the host's bus and the pybullet client, and raise the host's error if it had one.
+    Returns the simulator's last summary (the walks of acceldrive.gait use it)."""
+    mini.inline_cycles = int(round(duration_s / sim.rig.host_period_s)) + 10
+    sim.host_step = mini.inline_cycle
+    sim.host_refs_step = mini.inline_refs
+    summary: dict[str, Any] = {}
+    try:
+        for _ in range(int(math.ceil(duration_s / chunk_s))):
+            summary = sim.run(chunk_s)
+            if mini.error is not None or stop():
+                break
+    finally:
+        mini.stop_event.set()
+        sim.close()
+        link.close()
+        host_bus.shutdown()
+        p.disconnect(client)
+    if mini.error is not None:
+        raise mini.error
+    return summary
 
 
 @dataclass

@@ -189,7 +189,8 @@ class CBus:
     ``drain``s the delivered frames (for the host, the log and the latency statistics) when it needs them.
     """
 
-    def __init__(self, config, n_nodes: int, n_drives: int, host_node: int) -> None:
+    def __init__(self, config, n_nodes: int, n_drives: int, host_node: int,
+                 fifo_nodes: frozenset[int] = frozenset()) -> None:
         from acceldrive.sim.bus import BusMode
         from acceldrive.sim.canbits import bit_time_ns
         lib, host = _load()
@@ -201,8 +202,8 @@ class CBus:
         b.n_drives = n_drives
         b.host_node = host_node
         b.qcap = config.tx_queue_frames
-        for i in range(n_nodes):  # bus.py's rule: the host adapter and the foreign node send in order
-            b.fifo[i] = 1 if (config.tx_order == "fifo" or i in (host_node, host_node + 1)) else 0
+        for i in range(n_nodes):  # bus.py's rule (CanBusModel's fifo_nodes)
+            b.fifo[i] = 1 if (config.tx_order == "fifo" or i in fifo_nodes) else 0
         self._fd = config.mode is BusMode.FD
         b.fd = 1 if self._fd else 0
         b.nominal_ns = bit_time_ns(config.nominal_bps)

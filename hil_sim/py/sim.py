@@ -207,7 +207,8 @@ class Simulator:
             self.motors.tau_joint_Nm = self.plant.tau_joint_Nm
         self.host_node = n  # bus node index of the host adapter
         self.foreign_node = n + 1  # a third party on the bus (fault inject_frame)
-        self.bus = CanBusModel(rig.bus, n_bus, fifo_nodes=frozenset((self.host_node, self.foreign_node)))
+        fifo_nodes = frozenset((self.host_node, self.foreign_node))  # adapters that send in order (bus.py)
+        self.bus = CanBusModel(rig.bus, n_bus, fifo_nodes=fifo_nodes)
         self._inject = [f for f in self.faults.faults if f.kind == "inject_frame"]
         dt_s = rig.physics.dt_s
         self._fault_steps = [(f, int(round(f.start_s / dt_s)), int(round((f.start_s + f.duration_s) / dt_s)))
@@ -219,7 +220,7 @@ class Simulator:
         # the bus in C too (plant.CBus, stepped inside the plant's call) unless it needs bus.py (frame faults)
         self.cbus = False
         if self.plant is not None and self.opt.bus_c and cbus_supported(rig.bus, n_bus, self.bus.frame_filter):
-            self.bus = CBus(rig.bus, n_bus, n, self.host_node)
+            self.bus = CBus(rig.bus, n_bus, n, self.host_node, fifo_nodes)
             self.bus._b.sens_first = n + 2
             self.bus._b.sens_n = len(self.boards)
             self.cbus = True

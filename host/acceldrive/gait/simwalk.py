@@ -542,7 +542,7 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     import pybullet as pb
 
     from acceldrive.sim.bus import BusMode
-    from acceldrive.sim.harness import host_joints, new_channel
+    from acceldrive.sim.harness import host_joints, new_channel, run_inline_chunks
     from acceldrive.sim.hostlink import PipeLink
     from acceldrive.sim.minihost import MiniHost, SensorFeedback
     from acceldrive.sim.rig import RigError, load_rig
@@ -768,26 +768,9 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     mini = MiniHost(host_bus, host_joints(rig), rig.host_period_s, rig.bus.mode is BusMode.FD, law,
                     refs_after_feedback=True, sensors=boards)
     duration = sw.duration_s if opt.t_max_s is None else min(sw.duration_s, opt.t_max_s)
-    mini.inline_cycles = int(round(duration / rig.host_period_s)) + 10
-    sim.host_step = mini.inline_cycle
-    sim.host_refs_step = mini.inline_refs
     t_wall = time.perf_counter()
-    summary: dict[str, Any] = {}
-    try:
-        n_chunks = int(math.ceil(duration / opt.chunk_s))
-        for _ in range(n_chunks):
-            summary = sim.run(opt.chunk_s)
-            if mini.error is not None or state["fell"]:
-                break
-    finally:
-        mini.stop_event.set()
-        sim.close()
-        link.close()
-        host_bus.shutdown()
-        pb.disconnect(client)
+    summary = run_inline_chunks(sim, mini, link, host_bus, client, duration, opt.chunk_s, lambda: state["fell"])
     wall = time.perf_counter() - t_wall
-    if mini.error is not None:
-        raise mini.error
     lg = {k: np.array(v) for k, v in logs.items()}
     t = lg["t"]
     ph = lg["phase"]

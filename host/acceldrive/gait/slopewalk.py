@@ -569,7 +569,7 @@ def run_slope_walk(opt: SlopeWalkOptions | None = None, on_cycle: Callable[[floa
     import pybullet as pb
 
     from acceldrive.sim.bus import BusMode
-    from acceldrive.sim.harness import host_joints, new_channel
+    from acceldrive.sim.harness import host_joints, new_channel, run_inline_chunks
     from acceldrive.sim.hostlink import PipeLink
     from acceldrive.sim.minihost import MiniHost, SensorFeedback
     from acceldrive.sim.rig import load_rig
@@ -652,25 +652,10 @@ def run_slope_walk(opt: SlopeWalkOptions | None = None, on_cycle: Callable[[floa
     t_budget = opt.t_max_s if opt.t_max_s is not None else (opt.t_double_s * 2 + opt.n_steps *
                                                             (opt.t_single_s * 1.5 + opt.t_lower_s + opt.contact_timeout_s
                                                              + opt.t_double_s) + 1.0)
-    mini.inline_cycles = int(round(t_budget / rig.host_period_s)) + 10
-    sim.host_step = mini.inline_cycle
-    sim.host_refs_step = mini.inline_refs
     t_wall, t_cpu = time.perf_counter(), time.process_time()
-    summary: dict[str, Any] = {}
-    try:
-        for _ in range(int(math.ceil(t_budget / opt.chunk_s))):
-            summary = sim.run(opt.chunk_s)
-            if mini.error is not None or state["fell"] or ctl.done:
-                break
-    finally:
-        mini.stop_event.set()
-        sim.close()
-        link.close()
-        host_bus.shutdown()
-        pb.disconnect(client)
+    summary = run_inline_chunks(sim, mini, link, host_bus, client, t_budget, opt.chunk_s,
+                                lambda: state["fell"] or ctl.done)
     wall, cpu = time.perf_counter() - t_wall, time.process_time() - t_cpu
-    if mini.error is not None:
-        raise mini.error
     lg = {k: np.array(v) for k, v in logs.items()}
     _evaluate(ctl.steps, lg, opt)
     t = lg["t"]
