@@ -4,9 +4,11 @@ next to the 1 ms budget, plus the walking figures (tracking, ZMP, shove limits).
 Run:  .venv/bin/python tests/bench/bench_gait.py        (about 1.5 minutes on 2 cores), `make bench-gait`
       .venv/bin/python tests/bench/bench_gait.py --sim  the same on the simulator (biped3d over the emulated
             CAN-FD bus): 20 steps and the real-time factor next to bare pybullet stepping of the same model,
-            the Fig. 2-15 push with and without stepping-point modification, the Table 2.3 spanner (default gait,
-            a reachable 0.3 s double support, simwalk.spanner_options) and a box too tall to step over;
-            `make bench-gait-walk` (about 17 minutes of CPU)
+            the Fig. 2-15 push with the footholds fixed and with stepping-point modification (60 mm band, the
+            IMU's push detection) and what stepping alone would ask, the Table 2.3 spanner (default gait
+            switched to a crossing gait at the announcement, default gait only, a reachable 0.3 s double support
+            throughout, simwalk.spanner_options) and a box too tall to step over;
+            `make bench-gait-walk` (about 25 minutes of CPU)
 A benchmark, not a test: it prints tables; nothing is asserted.
 """
 
@@ -203,41 +205,83 @@ def bench_sim_walk(n_steps: int = 20) -> None:
 
 
 def bench_sim_shove(t_push_s: float = 9.5, n_steps: int = 10) -> None:
-    """Fig. 2-15's lateral push on the simulator, with and without stepping-point modification (2.4.1),
-    the largest impulse survived (bisection) next to the limit of eq. 2.52."""
+    """Fig. 2-15's lateral push on the simulator with the footholds fixed and with stepping-point modification
+    (2.4.1) triggered by the divergent component leaving its band or by the IMU's push detection
+    (simwalk.PushTrigger), the largest impulse survived (bisection) next to the limit of eq. 2.52, and what
+    stepping alone would ask."""
     from acceldrive.gait.biped import RIGHT, BipedModel, nominal_posture
-    from acceldrive.gait.simwalk import SimWalkOptions, run_sim_walk
+    from acceldrive.gait.simwalk import SimWalkOptions, StartedWalker, run_sim_walk
 
     base = SimWalkOptions(n_steps=n_steps, t_max_s=t_push_s + 4.0)
     p = base.params
+    # the walker's clock at the push (the start-up's timing does not depend on the standing COG)
+    t_w = StartedWalker(p, base.n_steps, np.zeros(3), base.t_stand_s, base.t_shift_s, base.t_ramp_s).walker_time(t_push_s)[0]
+    c = int(t_w // p.t_cycle_s)
+    stance_side = 1.0 if (c + 2) % 2 == 0 else -1.0  # after the double support the stance is F[c+2] (+x: right)
+    modes = {"footholds fixed": {}, f"xi band {SHOVE_XI_M * 1e3:.0f} mm": dict(shove_replan_xi_m=SHOVE_XI_M),
+             "IMU push trigger": dict(push_roll_rate_rad_s=PUSH_ROLL_RATE_RAD_S)}
 
-    def run(impulse_Ns: float, modify: bool):
-        return run_sim_walk(dataclasses.replace(base, impulses=((t_push_s, (impulse_Ns, 0.0, 0.0)),),
-                                                shove_replan_xi_m=SHOVE_XI_M if modify else None))
+    def run(impulse_Ns: float, mode: str, over_stance: bool = True):
+        j = impulse_Ns * (stance_side if over_stance else -stance_side)
+        return run_sim_walk(dataclasses.replace(base, impulses=((t_push_s, (j, 0.0, 0.0)),), **modes[mode]))
 
     m = BipedModel()
     q = nominal_posture(1.0)
     jc, _, jp, _ = m.jacobians(m.fk(q, RIGHT))
     lim = ManipulableLimits.from_torque(jc, jp, m.inertia(q, RIGHT), 20.1, p.t_cycle_s, m.total_mass_kg, p.h_m)
     print(f"\n== gait on the simulator: lateral push on the trunk at t = {t_push_s} s (Fig. 2-15), "
-          f"{m.total_mass_kg:.1f} kg, h = {p.h_m:.2f} m, {p.t_cycle_s:.1f} s cycle")
-    print(_SIM_HEAD + f" {'sway err per step after the push, mm':>38s}")
+          f"{m.total_mass_kg:.1f} kg, h = {p.h_m:.2f} m, {p.t_cycle_s:.1f} s cycle; 'over' = toward the stance foot's "
+          f"outside, 'toward' = toward the swing foot's side")
+    print(_SIM_HEAD + f" {'sway err per step after the push, mm':>38s}   stepping (share, landing width m)")
     ref = run_sim_walk(base)
     print(_sim_row("no push", ref))
-    for imp in (2.0, 10.0):
-        for modify in (False, True):
-            r = run(imp, modify)
-            print(_sim_row(f"{imp:.1f} N s, {'stepping modified' if modify else 'footholds fixed'}", r)
-                  + "   " + " ".join(f"{e * 1e3:6.1f}" for e in _sway_err_per_step_m(r, ref, t_push_s)))
+    for imp, dirs in ((2.0, (True, False)), (10.0, (True,))):
+        for over in dirs:
+            for mode in modes:
+                r = run(imp, mode, over)
+                ev = "; ".join(f"{e.share:.2f}, {e.width_nominal_m:.2f} -> {e.width_m:.2f} at {e.t_replan_s:.2f} s"
+                               for e in r.pushes)
+                print(_sim_row(f"{imp:.0f} N s {'over' if over else 'toward'}, {mode}", r)
+                      + "   " + " ".join(f"{e * 1e3:6.1f}" for e in _sway_err_per_step_m(r, ref, t_push_s))
+                      + (f"   {ev}" if ev else ""))
     print(f"(2.52) impulse limit at rest, lateral (`acceldrive gait limits --period-s {p.t_cycle_s} --mass-kg "
           f"{m.total_mass_kg} --height-m {p.h_m}`): {lim.impulse_limit_Ns(np.zeros(2), np.zeros(2))[0]:.2f} N s")
-    for modify in (False, True):
+    _stepping_alone_widths(p, m.total_mass_kg, t_w)
+    for mode in modes:
         lo, hi = 4.0, 20.0
         for _ in range(4):
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if not run(mid, modify).fell else (lo, mid)
-        print(f"largest impulse survived, {'stepping modified' if modify else 'footholds fixed':18s}: "
-              f"{lo:.1f} .. {hi:.1f} N s (bisection, 4 runs)")
+            lo, hi = (mid, hi) if not run(mid, mode).fell else (lo, mid)
+        print(f"largest impulse survived (over the stance foot), {mode:24s}: {lo:.1f} .. {hi:.1f} N s (bisection, 4 runs)")
+
+
+def _stepping_alone_widths(p: WalkParams, mass_kg: float, t_push_walker_s: float) -> None:
+    """What stepping-point modification alone (the passive replanning of 2.4.1 with an ideal, instant detection)
+    asks of the landing foot after a lateral push: VspWalker.replan_at on the plan with the COG velocity stepped
+    by J / M, the width limits lifted so that the asked-for width shows (negative = the legs cross)."""
+    free = dataclasses.replace(p, width_min_m=-5.0, width_max_m=5.0)
+    c_push = int(t_push_walker_s // p.t_cycle_s)
+    print(f"stepping alone (passive replanning at the push, VspWalker.replan_at): landing width asked for, m "
+          f"(nominal {2 * p.half_width_m:.2f}, reach {p.width_min_m:.2f} .. {p.width_max_m:.2f}); push phase = time "
+          f"into the walking cycle (0 = mid single support, landing at {p.t_single_s / 2 + p.swing_overlap_s:.1f} s, "
+          f"lift-off at {p.t_single_s / 2 + p.t_double_s - p.swing_overlap_s:.1f} s); the simulator's 9.5 s is at "
+          f"{t_push_walker_s - c_push * p.t_cycle_s:.2f} s")
+    phases = (0.0, 0.2, 0.4, 1.0, 1.2)
+    print(f"{'impulse':28s}" + "".join(f"{tau:>9.1f} s" for tau in phases))
+    for J in (2.0, 10.0):
+        for toward in (True, False):
+            row = []
+            for tau in phases:
+                w = VspWalker(free, n_cycles=c_push + 4)
+                t = c_push * p.t_cycle_s + tau
+                pos, vel, _, _, c, _ = w.cog_state(t)
+                k = c + 2 if tau < p.t_single_s / 2.0 + p.swing_overlap_s - 0.1 else c + 3  # the foot that can still move
+                side = w.side(k)  # the landing foot's side: "toward the swing side" pushes that way
+                if w.replan_at(t, pos, vel + np.array([(side if toward else -side) * J / mass_kg, 0.0])) < 0:
+                    row.append(f"{'declined':>11s}")
+                    continue
+                row.append(f"{side * (w.footholds[k][0] - w.footholds[k - 1][0]):11.3f}")
+            print(f"{J:4.1f} N s {'toward the swing side' if toward else 'over the stance foot':19s}" + "".join(row))
 
 
 def _sway_err_per_step_m(r, ref, t_push_s: float, steps: int = 4) -> list[float]:
@@ -277,6 +321,26 @@ def _sole_gaps_m(r, box) -> tuple[float, float]:
     return toe_gap, heel_gap
 
 
+def _top_clearance_m(r, box, n: int = 9) -> float:
+    """Over the run: the lowest point of either sole (bilinear over its four corner sensors, an n x n grid) that is
+    over the box's footprint, above the box top [m]; nan if no sole passed over it."""
+    top = box.position_m[2] + box.size_m[2] / 2.0
+    lo = np.array(box.position_m[:2]) - np.array(box.size_m[:2]) / 2.0
+    hi = np.array(box.position_m[:2]) + np.array(box.size_m[:2]) / 2.0
+    u = np.linspace(0.0, 1.0, n)
+    uu, vv = (a.ravel()[None, :, None] for a in np.meshgrid(u, u))
+    best = math.inf
+    for leg in (0, 1):
+        c = r.log["sole_pts"][:, 4 * leg: 4 * leg + 4, :]  # front_left, front_right, rear_left, rear_right
+        front = c[:, None, 0] + uu * (c[:, None, 1] - c[:, None, 0])
+        rear = c[:, None, 2] + uu * (c[:, None, 3] - c[:, None, 2])
+        g = rear + vv * (front - rear)  # (samples, n*n, 3)
+        over = np.all((g[:, :, :2] > lo) & (g[:, :, :2] < hi), axis=2)
+        if over.any():
+            best = min(best, float(g[:, :, 2][over].min()) - top)
+    return best if math.isfinite(best) else math.nan
+
+
 def bench_sim_obstacle() -> None:
     """Table 2.3's spanner on the rig 0.85 m ahead, announced at 8.0 s; a box too tall to step over."""
     from acceldrive.gait.errors import GaitError
@@ -287,13 +351,15 @@ def bench_sim_obstacle() -> None:
     base = SimWalkOptions()
     short_ds = dataclasses.replace(base.params, t_double_s=0.3, swing_height_m=0.08)
     short_ds_lift = dataclasses.replace(short_ds, swing_lift_s=0.05)
+    fixed = dict(obstacle_announce_s=8.0, obstacle_crossing_gaits=())  # one gait for the whole walk
     print("\n== gait on the simulator: obstacles (2.5), contacts robot-obstacle from pybullet; toe / heel gap = loaded "
-          "soles' toes before the box's near face / heels past its far face (< 0: on the box)")
-    print(_SIM_HEAD + f" {'mode':>10s} {'contact cycles':>15s} {'toe/heel gap mm':>16s}")
-    for name, opts in (("spanner, announced at 8.0 s", SimWalkOptions(obstacle_announce_s=8.0)),
-                       ("spanner, 0.8+0.3 s, h_f 0.08 m", SimWalkOptions(obstacle_announce_s=8.0, params=short_ds)),
-                       ("spanner, as above, lift 0.05 s", SimWalkOptions(obstacle_announce_s=8.0,
-                                                                       params=short_ds_lift)),
+          "soles' toes before the box's near face / heels past its far face (< 0: on the box); over top = lowest sole "
+          "point over the box's footprint above its top")
+    print(_SIM_HEAD + f" {'mode':>10s} {'contact cycles':>15s} {'toe/heel gap mm':>16s} {'over top mm':>12s}")
+    for name, opts in (("spanner, default gait, switched", SimWalkOptions(obstacle_announce_s=8.0)),
+                       ("spanner, default gait only", SimWalkOptions(**fixed)),
+                       ("spanner, 0.8+0.3 s, h_f 0.08 m", SimWalkOptions(**fixed, params=short_ds)),
+                       ("spanner, as above, lift 0.05 s", SimWalkOptions(**fixed, params=short_ds_lift)),
                        ("spanner, spanner_options() (20 A)", spanner_options()),
                        ("0.12 m box, announced at 8.0 s", SimWalkOptions(obstacle_announce_s=8.0, obstacle_height_m=0.12)),
                        ("0.12 m box, announced at 3.5 s", SimWalkOptions(obstacle_announce_s=3.5, obstacle_height_m=0.12))):
@@ -302,15 +368,19 @@ def bench_sim_obstacle() -> None:
         except GaitError as exc:
             print(f"{name:34s} refused before walking ({type(exc).__name__}): {exc}")
             continue
-        tg, hg = _sole_gaps_m(r, box) if r.obstacle_plan.mode == "step_over" else (math.nan, math.nan)
+        step_over = r.obstacle_plan.mode == "step_over"
+        tg, hg = _sole_gaps_m(r, box) if step_over else (math.nan, math.nan)
+        top = _top_clearance_m(r, box) if step_over else math.nan
         print(_sim_row(name, r) + f" {r.obstacle_plan.mode:>10s} {r.obstacle_contact_cycles:15d} "
-              f"{tg * 1e3:7.1f}/{hg * 1e3:7.1f}")
-        print(f"  {r.obstacle_plan.messages[-1]}")
+              f"{tg * 1e3:7.1f}/{hg * 1e3:7.1f} {top * 1e3:12.1f}")
+        for msg in r.obstacle_plan.messages:
+            print(f"  {msg}")
 
 
 #: lateral divergent-component band beyond which the simulator walk replans (2.4.1): normal walking reaches
 #: 53 mm (simwalk's docstring, "Shove")
 SHOVE_XI_M = 0.06
+PUSH_ROLL_RATE_RAD_S = 0.13
 
 
 if __name__ == "__main__":

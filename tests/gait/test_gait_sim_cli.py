@@ -36,7 +36,9 @@ def test_gait_walk_sim_one_step_prints_and_writes_figures(capsys, tmp_path):
 def test_gait_walk_refuses_the_spanner_crossing_beyond_the_legs_reach(capsys):
     pytest.importorskip("pybullet")
     # the default gait's crossing of Table 2.3's spanner (each foot 0.380 m, the 0.24 m sole plus margins) has
-    # no posture at h_g 0.53 m: refused before the robot moves (it used to fall in the crossing step)
-    assert main(["gait", "walk", "--sim", "--obstacle-at-s", "8.0"]) == 2
+    # no posture at h_g 0.53 m: with that gait given on the command line (no switch to a crossing gait) it is
+    # refused before the robot moves (it used to fall in the crossing step); without it the walk switches
+    # (tests/gait/test_gait_sim_walk.py::test_sim_spanner_is_stepped_over_with_no_foot_touching_it)
+    assert main(["gait", "walk", "--sim", "--obstacle-at-s", "8.0", "--t-double-s", "0.5"]) == 2
     err = capsys.readouterr().err
-    assert "each foot crosses 0.380 m" in err and "beyond the legs' reach at t = 15.2" in err
+    assert "each foot crosses 0.380 m" in err and "beyond the legs' reach at t = 16.5" in err

@@ -8,7 +8,7 @@ defaults the ZMP is in the stance sole (edges included) for 100.0 % of single su
 1 mm inside its edges for 97.9 % (80.0 % without the stance roll admittance: the sole rolls on an edge),
 see simwalk's docstring and `make bench-gait-walk`; a 20-step run with Fig. 2-15's 2 N s push at 9.5 s asserts
 that (walk20_pushed).  A short run pushes the trunk 10 N s (stepping-point modification), and one steps over
-the Table 2.3 spanner.
+the Table 2.3 spanner announced at 8.0 s, switching to a crossing gait by itself.
 """
 
 import numpy as np
@@ -111,29 +111,31 @@ def test_sim_push_recovered_by_stepping_point_modification(pushed):
 
 def test_sim_spanner_is_stepped_over_with_no_foot_touching_it():
     """Issue 6 / 2.5.4: the Table 2.3 spanner (cuboid 0.07 x 0.17 x 0.006 m, near face 0.85 m ahead) announced at
-    t = 8.0 s, on the rig as it is (10 A drives), through the stamp area (2.63-2.65): no fall and not one host
-    cycle with a robot-obstacle contact in pybullet.  The gait is the one `make bench-gait-walk` measured for it
-    (0.8 + 0.3 s cycles, the seed's 0.08 m swing height, lift then move 0.05 s): with the default 0.5 s double
-    support the crossing is beyond the legs' reach and is refused (test_gait_sim_parts.py).  Measured: 15 steps,
-    0 contact cycles, heels 4.2 mm past the far face, the lowest sole corner 2.6 mm above the box top (thin;
-    simwalk's docstring).  About 40 s of CPU: the crossing is at 15-16 s of the walk."""
-    from dataclasses import replace
-
-    base = SimWalkOptions()
-    params = replace(base.params, t_double_s=0.3, swing_height_m=0.08, swing_lift_s=0.05)
-    res = run_sim_walk(SimWalkOptions(obstacle_announce_s=8.0, params=params))
+    t = 8.0 s, the default options, the rig as it is (10 A drives): the default gait's crossing is beyond the legs'
+    reach, so the walk switches by itself to the first crossing gait (0.8 + 0.3 s cycles, the seed's 0.08 m swing
+    height, lift then move 0.05 s) from the first cycle the announcement may change, and steps over through the
+    stamp area (2.63-2.65): no fall and not one host cycle with a robot-obstacle contact in pybullet.  The
+    references before 8.0 s are the unannounced walk's (test_gait_obstacle_switch.py).  Measured (full run, 21.4 s):
+    15 steps, 0 contact cycles, toes 22.9 mm before the near face, heels 3.9 mm past the far face, the lowest sole
+    point 6.2 mm above the box top while over it, COG error 53.1 / 12.9 mm (max / rms).  Stopped at 19.5 s, after
+    both feet have crossed (about 40 s of CPU: the crossing is at 16-18 s)."""
+    res = run_sim_walk(SimWalkOptions(obstacle_announce_s=8.0, t_max_s=19.5))
     assert res.obstacle_plan is not None and res.obstacle_plan.mode == "step_over"
+    assert res.obstacle_plan.messages[-1].startswith("gait switched at cycle 5 for the crossing: T_double 0.3 s")
+    assert any("cycle 4 on replanned" in m for m in res.messages)  # the walker's report of the replanning
     assert not res.fell, res.fall_reason
     assert res.obstacle_contact_cycles == 0
-    assert res.steps >= 14
+    assert res.steps >= 12  # F[13], the second foot past the spanner, is step 11
+    assert res.walk_cog_err_max_m < 0.08  # m: measured 53.1 mm (in the crossing)
 
 
 @pytest.fixture(scope="module")
 def walk20_pushed():
     """Issue 6's steady walk and Fig. 2-15's shove in one run: 20 steps on flat ground, a 2 N s lateral push on the
-    trunk at t = 9.5 s (in step 4's single support), stepping-point modification on (60 mm band).  About 30 s
-    simulated, 67 s of CPU."""
-    return run_sim_walk(SimWalkOptions(n_steps=20, impulses=((9.5, (2.0, 0.0, 0.0)),), shove_replan_xi_m=0.06))
+    trunk at t = 9.5 s (in step 4's single support, toward the stance foot's outside), stepping-point modification
+    on: the IMU's push detection (simwalk.PushTrigger) and the 60 mm band.  About 30 s simulated, 67 s of CPU."""
+    return run_sim_walk(SimWalkOptions(n_steps=20, impulses=((9.5, (2.0, 0.0, 0.0)),), shove_replan_xi_m=0.06,
+                                       push_roll_rate_rad_s=0.13))
 
 
 def test_sim_twenty_steps_without_falling_zmp_in_the_sole(walk20_pushed):
@@ -142,16 +144,28 @@ def test_sim_twenty_steps_without_falling_zmp_in_the_sole(walk20_pushed):
     assert r.steps >= 20 and r.saturated_cycles == 0
     assert r.single_support_samples >= 20 * 800 * 0.95  # ms of single support evaluated (measured 16000)
     assert r.zmp_inside_fraction >= 0.95  # issue 6: measured 1.000 of single support
-    assert r.zmp_off_edge_fraction >= 0.95  # and at least 1 mm inside the sole's edges: measured 0.972
-    assert r.walk_cog_err_max_m < 0.025 and r.walk_cog_err_rms_m < 0.010  # m: measured 15.0 / 7.0 mm
+    assert r.zmp_off_edge_fraction >= 0.95  # and at least 1 mm inside the sole's edges: measured 0.976
+    assert r.walk_cog_err_max_m < 0.025 and r.walk_cog_err_rms_m < 0.010  # m: measured 15.0 / 6.9 mm
+
+
+def test_sim_fig_2_15_push_detected_and_the_stepping_point_modified(walk20_pushed):
+    """The push is seen by the trunk IMU's roll rate within 10 ms and nothing else is in 20 steps; the landing foot in
+    the air is replanned.  Stepping alone would ask a crossing step here (the push comes 0.2 s after the swing
+    lifted off; measured -0.018 m), so the modification takes the share the feet's least width allows (measured
+    0.10: width 0.18 -> 0.16 m) and the ankle and COG feedback the rest."""
+    r = walk20_pushed
+    assert len(r.pushes) == 1 and r.replans == 1, (r.pushes, r.replans)
+    e = r.pushes[0]
+    assert 9.5 <= e.t_detect_s <= 9.51 and e.t_replan_s < 9.6  # s: measured 9.507 / 9.528
+    assert e.xi_change_m > 0.004  # m, toward +x like the push: measured 8.8 mm
+    assert e.width_asked_m < 0.16 - 1e-9 <= e.width_m < e.width_nominal_m - 0.015  # m: asked -0.018, planned 0.160
+    assert 0.05 < e.share < 0.2  # measured 0.10
 
 
 def test_sim_fig_2_15_push_back_on_the_trajectory_within_three_steps(walk20_pushed):
     """The COG tracking error |COG_ref - COG| of each of the three steps after the push's step is within the
     level of the three steps before it (measured max per step, mm: before 15.02, 11.48, 14.65; the push's step
-    12.24; after 11.91, 13.44, 12.82).  The push stays inside the modification's band (no replanning needed,
-    as with the footholds fixed: `make bench-gait-walk` shove table); a 10 N s push that leaves it is replanned
-    (test_sim_push_recovered_by_stepping_point_modification)."""
+    12.24; after 10.81, 10.84, 10.29; with the footholds fixed 11.91, 13.44, 12.82)."""
     r = walk20_pushed
     t, step, err = r.log["t"], r.log["steps"], r.log["cog_err"]
     s_push = step[int(np.searchsorted(t, 9.5))]

@@ -11,6 +11,7 @@ Exit code 0 on success, 2 when the request is refused (bad parameter, no way pas
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 import numpy as np
@@ -86,9 +87,14 @@ def _walk(args: argparse.Namespace) -> int:
         return 2
     if args.steps < 1:
         raise InvalidParameter(f"--steps must be >= 1, got {args.steps}")
-    params = WalkParams(t_single_s=args.t_single_s, t_double_s=args.t_double_s, stride_m=args.stride_m,
-                        swing_height_m=args.swing_height_m, h_g_m=args.cog_height_m, vsp_depth_m=args.vsp_depth_m,
-                        swing_overlap_s=args.swing_overlap_s, swing_lift_s=args.swing_lift_s)
+    d = SimWalkOptions().params
+    # a gait given on the command line is walked throughout; else an obstacle may switch to a crossing gait
+    gait_given = any(v is not None for v in (args.t_double_s, args.swing_height_m, args.swing_lift_s))
+    params = WalkParams(t_single_s=args.t_single_s,
+                        t_double_s=d.t_double_s if args.t_double_s is None else args.t_double_s, stride_m=args.stride_m,
+                        swing_height_m=d.swing_height_m if args.swing_height_m is None else args.swing_height_m,
+                        h_g_m=args.cog_height_m, vsp_depth_m=args.vsp_depth_m, swing_overlap_s=args.swing_overlap_s,
+                        swing_lift_s=d.swing_lift_s if args.swing_lift_s is None else args.swing_lift_s)
     opt = SimWalkOptions(n_steps=args.steps, params=params, t_stand_s=args.stand_s, log_path=args.log,
                          video_path=args.video, obstacle_announce_s=args.obstacle_at_s,
                          obstacle_height_m=args.obstacle_height_m, rig=args.rig,
@@ -96,20 +102,31 @@ def _walk(args: argparse.Namespace) -> int:
                          obstacle_w_max_m=args.obstacle_w_max_m, current_limit_A=args.current_limit_a,
                          stance_roll_admittance=(None if args.stance_roll_admittance is None
                                                  else tuple(args.stance_roll_admittance)))
+    if gait_given:
+        opt = replace(opt, obstacle_crossing_gaits=())
     if args.push is not None:
         opt = replace(opt, impulses=((args.push[0], (args.push[1], 0.0, 0.0)),))
     if args.replan_xi_m is not None:
         if not args.replan_xi_m > 0.0:
             raise InvalidParameter(f"--replan-xi-m must be > 0 m, got {args.replan_xi_m}")
         opt = replace(opt, shove_replan_xi_m=args.replan_xi_m)
+    if args.push_detect_rad_s is not None:
+        opt = replace(opt, push_roll_rate_rad_s=args.push_detect_rad_s)  # run_sim_walk refuses a bad value
     r = run_sim_walk(opt)
     plan = (f"{args.steps} steps planned" if r.obstacle_plan is None
-            else f"obstacle announced at {args.obstacle_at_s} s: {r.obstacle_plan.messages[-1]}")
+            else f"obstacle announced at {args.obstacle_at_s} s: {r.obstacle_plan.messages[0]}")
     print(f"biped3d over the emulated CAN-FD bus, {plan}, stride {args.stride_m} m, "
-          f"T_single {args.t_single_s} s, T_double {args.t_double_s} s")
+          f"T_single {args.t_single_s} s, T_double {params.t_double_s} s")
+    for msg in (r.obstacle_plan.messages[1:] if r.obstacle_plan is not None else []):
+        print(f"  {msg}")  # e.g. the switch to a crossing gait
+    for e in r.pushes:
+        print(f"  push detected at {e.t_detect_s:.3f} s (lateral xi +{e.xi_change_m * 1e3:.1f} mm): stepping alone asks a "
+              f"{e.width_asked_m:.3f} m step; replanned at {e.t_replan_s:.3f} s taking {e.share:.2f} of it, landing "
+              f"width {e.width_nominal_m:.3f} -> {e.width_m:.3f} m")
     print(r.table())
     if args.json is not None:
-        d = {k: v for k, v in r.__dict__.items() if k not in ("log", "summary", "obstacle_plan")}
+        d = {k: v for k, v in r.__dict__.items() if k not in ("log", "summary", "obstacle_plan", "pushes")}
+        d["pushes"] = [dataclasses.asdict(e) for e in r.pushes]
         d["messages"] = list(r.messages)
         if r.obstacle_plan is not None:
             d["obstacle_mode"], d["obstacle_messages"] = r.obstacle_plan.mode, r.obstacle_plan.messages
@@ -168,10 +185,12 @@ def register(subparsers) -> None:
     d = o.params  # the defaults are SimWalkOptions' (measured on the rig)
     w.add_argument("--stride-m", type=float, default=d.stride_m, help="stride [m]")
     w.add_argument("--t-single-s", type=float, default=d.t_single_s, help="single support time [s]")
-    w.add_argument("--t-double-s", type=float, default=d.t_double_s, help="double support time [s]")
+    w.add_argument("--t-double-s", type=float, default=None,
+                   help=f"double support time [s] (default {d.t_double_s}; with --obstacle-at-s the walk switches to a "
+                        "crossing gait by itself unless this, --swing-height-m or --swing-lift-s is given)")
     w.add_argument("--swing-overlap-s", type=float, default=d.swing_overlap_s,
                    help="swing lifts off this long before the single support and lands this long after it [s]")
-    w.add_argument("--swing-height-m", type=float, default=d.swing_height_m, help="swing height [m]")
+    w.add_argument("--swing-height-m", type=float, default=None, help=f"swing height [m] (default {d.swing_height_m})")
     w.add_argument("--cog-height-m", type=float, default=d.h_g_m, help="COG height h_g while walking [m]")
     w.add_argument("--vsp-depth-m", type=float, default=d.vsp_depth_m, help="virtual supporting point depth d [m] (2.3)")
     w.add_argument("--push", type=float, nargs=2, metavar=("T_S", "IMPULSE_NS"), default=None,
@@ -179,8 +198,13 @@ def register(subparsers) -> None:
     w.add_argument("--replan-xi-m", type=float, default=None,
                    help="stepping-point modification (2.4.1): replan when the lateral divergent component is off "
                         "by more than this [m] (default: off)")
+    w.add_argument("--push-detect-rad-s", type=float, default=None,
+                   help="stepping-point modification (2.4.1) on a push detected by the trunk IMU: its roll rate "
+                        "changing by more than this within 10 ms [rad/s] (measured: 0.13; default: off)")
     w.add_argument("--obstacle-at-s", type=float, default=None,
-                   help="announce the rig's obstacle (Table 2.3 spanner, 0.85 m ahead) at this time [s]")
+                   help="announce the rig's obstacle (Table 2.3 spanner, 0.85 m ahead) at this time [s]; if the walk's "
+                        "gait cannot cross it, the cycles after the announcement switch to a crossing gait "
+                        "(SimWalkOptions.obstacle_crossing_gaits) and the switch is printed")
     w.add_argument("--obstacle-height-m", type=float, default=None, help="make the obstacle this tall [m]")
     w.add_argument("--obstacle-safety-m", type=float, default=o.obstacle_safety_m[1],
                    help="safety margin M^s along the travel direction of (2.60, 2.61) [m]")
@@ -193,8 +217,9 @@ def register(subparsers) -> None:
                    default=o.stance_roll_admittance,
                    help="stance ankle roll admittance on the measured centre of pressure: gain [rad/s^2 per m] and "
                         "band inside the sole's lateral edges [m]; K 0 = off")
-    w.add_argument("--swing-lift-s", type=float, default=d.swing_lift_s,
-                   help="lift then move: each swing rises and lands vertically for this long [s]")
+    w.add_argument("--swing-lift-s", type=float, default=None,
+                   help=f"lift then move: each swing rises and lands vertically for this long [s] "
+                        f"(default {d.swing_lift_s})")
     w.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
     w.add_argument("--log", type=Path, default=None, help="write the bus log (.blf or .log) to this file")
     w.add_argument("--video", type=Path, default=None, help="write an .mp4 of the run to this file")

@@ -8,9 +8,11 @@ bench-gait: setup
 BENCH_TARGETS += bench-gait
 
 # The 10-DOF biped on the simulator over the emulated CAN bus: 20 steps with the real-time factor next to
-# bare pybullet, the Fig. 2-15 push with and without stepping-point modification (largest impulse survived),
-# the Table 2.3 spanner (refused by the reach check with the default gait, stepped over with simwalk.spanner_options)
-# and a box too tall to step over (about 17 minutes of CPU on this machine).
+# bare pybullet, the Fig. 2-15 push with the footholds fixed and with stepping-point modification (the 60 mm
+# band and the IMU's push detection; largest impulse survived; what stepping alone would ask), the Table 2.3
+# spanner (the default gait switching to a crossing gait at the announcement, the default gait alone refused
+# by the reach check, fixed crossing gaits, simwalk.spanner_options) and a box too tall to step over (about
+# 25 minutes of CPU on this machine).
 .PHONY: bench-gait-walk
 bench-gait-walk: setup $(BUILD_ALL)
 	@$(PY) tests/bench/bench_gait.py --sim

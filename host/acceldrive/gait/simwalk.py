@@ -85,27 +85,66 @@ Fig. 2-15 at 9.5 s stays inside the band (Delta xi 13 mm) and is absorbed withou
 footholds fixed, 9.4 mm with the modification (2 replannings).  A 30 mm band replans on normal-walking
 errors and falls before any push.  The (2.52) limit of this gait is 5.04 N s.
 
-Obstacle (``obstacle_announce_s``): the rig's box as the planner's cuboid (:func:`rig_box_cuboid`), the
-rig's sole (its force sensors' corner points, :func:`sole_edges`) as F of (2.58-2.61), footholds from
-:func:`obstacle_steps` (stamp area, 2.63-2.65, or stepping aside, or NoWayPast before anything moves), then
-:func:`check_reach`: the posture for every reference of the plan from the announcement on, refused
-(StrideBeyondReach) where none exists or a knee is within 0.15 rad of straight.  Measured: the 0.12 m box
-announced at 3.5 s is passed by stepping aside (line shifted 0.265 m over 6 steps, no fall, no contact);
-announced at 8.0 s it is refused (NoWayPast, no room left to step aside).
+Push detection (``push_roll_rate_rad_s``, :class:`PushTrigger`), measured on 10 steps with Fig. 2-15's
+2 N s at 9.5 s against the same run unpushed (probes of the host's inputs; the push is toward +x, the
+stance foot's outside): the joints' xi moves 11 mm in 10 ms, normal walking up to 34 mm in 5 ms; the drives'
+reaction torque estimates (FbFd MotorTauReac) change less than in normal walking on every joint; the sole
+CoP moves < 5 mm; the trunk's roll rate (SensImu RollRate) changes by 0.179 rad/s in 10 ms, normal walking by
+at most 0.093 (at landings).  (pybullet's trunk acceleration would too, 8.45 against 3.40 m/s^2, but SensImu
+carries no accelerometer.)  Threshold 0.13 rad/s: the push detected 7 ms after it starts, and no detection
+in 20 unpushed steps.  What the stepping can do with it is set by the LIPM's e^(w t) over the time left to
+the landing: at 9.5 s the swing lifted off 0.2 s before, and taking all of the push by stepping asks a
+0.505 m wide step (push toward the swing side) or a crossing step (-0.145 m, toward the stance foot's
+outside); 0.3 s before a landing it would ask 0.236 / 0.124 m (``make bench-gait-walk``, "stepping alone").
+So PushTrigger makes passive only the share within reach.  Measured: 2 N s over the stance foot: share 0.10
+(width 0.18 -> 0.16 m), no fall, sway back to 1.3 mm of the unpushed run in the fourth step (5.7, 11.1, 15.0
+mm in the three before; footholds fixed: 3.3, 1.6, 1.4 mm); toward the swing side: share 0.66 (0.40 m), no
+fall, but the wide step's own roll is detected as a second push 3.3 s later and the sway stays 50 mm off for
+4 steps; 12 N s falls with it as with the footholds fixed.  On this robot the ankle and COG feedback
+recover a push of this size better than a step does.  The feet's least width for a push's step is the
+soles' width + FEET_GAP_M (WalkParams' 0.10 m overlaps biped3d's 0.14 m soles: a push replanned to it fell).
 
-The spanner (near face 0.85 m ahead, announced at 8.0 s), measured (``make bench-gait-walk``, obstacle table):
-* default gait: each foot crosses 0.380 m (0.07 m box + 2 x 0.02 m safety + the 0.24 m sole + 2 x 15 mm
-  orbital at h_f 0.04 m), stamp at 0.695 m.  Before the reach check it fell at 16.09 s: at 15.20 s the swing
-  knee reference is 0.18 rad, from 15.25 s to 15.45 s (and 15.90-16.00 s for the trailing leg) no posture
-  reaches the reference (the swing sole 0.26-0.29 m ahead of the COG at h_g 0.53 m); the foot stalled at
-  0.99 m instead of 1.075 m and came down with its heel (0.870 m) on the box's far edge (0.92 m), then the
-  COG error grew to 0.1 m.  It cleared the box top by more than 30 mm while over it.  Now refused
-  (StrideBeyondReach) before anything moves.
-* stepped over on the rig as it is (10 A), no foot touching it, no fall: 0.8 + 0.3 s, h_f 0.08 m, lift then
-  move 0.05 s (``--t-double-s 0.3 --swing-height-m 0.08 --swing-lift-s 0.05``), with the stance roll
-  admittance: crossing 0.353 m, 15 steps, 0 contact cycles, but thin: toes 22 mm before the near face,
-  heels 4 mm past the far face, the lowest sole corner 2.6 mm above the box top, COG error 57.9 / 18.1 mm.
-  Longer margins are refused by check_reach (M^s 25 mm: knee 0.11 rad at 14.68 s).
+Obstacle (``obstacle_announce_s``): the rig's box as the planner's cuboid (:func:`rig_box_cuboid`), the
+rig's sole (its force sensors' corner points, :func:`sole_edges`) as F of (2.58-2.61).  Until the announcement
+the robot walks the unannounced walk (``n_steps``, at least up to the announcement); at it
+(:meth:`StartedWalker.announce_obstacle`) the footholds committed then are kept (the support foot, and the
+one in the air or about to lift: up to F[k+1], k = :meth:`StartedWalker.free_cycle`), F[k+2] is the walk's
+next foothold, moved by VspWalker.continued so that the new plan continues the running divergent component,
+and from F[k+3] on the footholds of :func:`obstacle_steps` (stamp area, 2.63-2.65, or stepping aside, or
+NoWayPast before anything moves); then :func:`check_reach`: the posture for every reference of the plan from
+the announcement on, refused (StrideBeyondReach) where none exists or a knee is within 0.15 rad of straight.
+The walk's own gait is tried first, then ``obstacle_crossing_gaits`` in order, each from cycle k+1 (its swing
+height and lift from the swing to F[k+2], which also gives the orbital margin of 2.62); the first that passes
+is walked to the end and a switch is reported (FootholdPlan.messages, printed by ``acceldrive gait walk``);
+if none passes: StrideBeyondReach (NoWayPast if no gait found a way past), naming each gait tried and why.
+The references before the announcement are the unannounced walk's (to 1e-12 m; the bounded COG plan of
+from_footholds would otherwise anticipate the obstacle: 0.34 mm and 1.2 mm/s at 8.0 s when planned from t = 0,
+as up to this change).  Measured: the 0.12 m box announced at 3.5 s: stepping aside shifts the line 0.265 m
+over 6 steps, but every other step then narrows to 0.136 m, below biped3d's width_min of 0.16 m (the soles
+and FEET_GAP_M): refused (StrideBeyondReach; before that width limit it was passed, no fall, no contact);
+announced at 8.0 s it is refused (NoWayPast, no room left to step aside, for either gait tried).
+
+The spanner (near face 0.85 m ahead, announced at 8.0 s), measured (``make bench-gait-walk``, obstacle table;
+gaps: loaded toes before the near face / heels past the far face, and the lowest sole point over the box's top):
+* default options: the walk's own gait (0.8 + 0.5 s, h_f 0.04 m) would cross 0.380 m per foot (0.07 m box +
+  2 x 0.02 m safety + the 0.24 m sole + 2 x 15 mm orbital at h_f 0.04 m), stamp at 0.695 m: check_reach refuses
+  it (no posture at 16.52 s, the swing sole 0.26 m ahead of the COG at h_g 0.53 m); the first crossing gait,
+  T_double 0.3 s, h_f 0.08 m, lift then move 0.05 s, passes (knees >= 0.26 rad): the walk switches to it from
+  cycle 5 (t = 9.80 s; F[6], the running walk's next foothold, moved 0.6 / 0.5 mm), crossing 0.353 m, stamp at
+  0.708 m after 4 strides of 0.097 m.  15 steps, no fall, 0 contact cycles, toes 22.9 mm / heels 3.9 mm,
+  6.2 mm over the top, COG error 53.1 / 12.9 mm (max / rms, the peak in the crossing step), ZMP in the sole
+  98.8 % of single support (``acceldrive gait walk --sim --obstacle-at-s 8.0``).  Changing the double support
+  already in cycle 4 with the obstacle's footholds from F[6] moved F[6] by 41 / 59 mm (the shorter double
+  support's narrower sway, the approach strides): the COG error grew to 40 mm in the approach, a toe caught the
+  near face (10 contact cycles) and it fell at 14.56 s.  Before the reach check (and before the switch) the
+  default gait fell at 16.09 s: the foot stalled short of the far side and came down with its heel on the far
+  edge.
+* one gait throughout (``obstacle_crossing_gaits=()`` or any of ``--t-double-s``, ``--swing-height-m``,
+  ``--swing-lift-s`` given): the default gait is refused (StrideBeyondReach, naming it); 0.8 + 0.3 s, h_f 0.08 m
+  (crossing 0.364 m): 16 steps, 0 contact cycles, toes 27.4 mm / heels 2.1 mm, 2.3 mm over the top, COG error
+  56.9 / 15.1 mm; with lift then move 0.05 s (crossing 0.353 m): 16 steps, 0 contact cycles, 21.5 / 6.0 mm,
+  3.6 mm over the top, 50.2 / 12.5 mm.  All thin: longer margins are refused by check_reach (M^s 25 mm: knee
+  0.11 rad at 14.68 s, measured with the plan made at t = 0).
 * stepped over with room to spare (:func:`spanner_options`): h_g 0.46 m with d 0.34 m (knees
   >= 0.55 rad over the 0.40 m crossing), the drives' current limit and the motors' saturation 20 A instead of
   the rig's assumed 10 A (at 10 A, h_g 0.46 m falls in the first single support: the more bent stance knee
@@ -113,14 +152,15 @@ The spanner (near face 0.85 m ahead, announced at 8.0 s), measured (``make bench
   margin; the trailing foot's toe otherwise drags into the near edge: 17 contact cycles with 0.1 s), a 45 mm
   travel safety margin (the crossing foot lands 30-40 mm short of its reference: it lags 13-30 mm in travel
   and runs 5-10 mm low in the descent, seen by the controller as task error; with 20 mm: 33 contact cycles,
-  heel on the far edge).  14 steps, 0 contact cycles; with the stance roll admittance (default) toes at
-  least 35 mm before the near face and heels 33 mm past the far face, COG error 15.1 / 7.0 mm (max / rms);
-  without it 34 / 21 mm and 16.8 / 6.8 mm.
-* failed variants (10 A): 0.8 + 0.3 s, h_f 0.08 m (crossing 0.364 m, reachable, knee >= 0.26 rad): a heel
-  16 mm on the far edge, 21 contact cycles, fell after 10 steps; with the stance roll admittance no fall but
-  12 contact cycles (a heel 10 mm on the far edge); with a 5 mm margin: fell 17.9 s; 0.8 + 0.2 s:
-  fell 17.3 s; 0.8 + 0.2 s with 30 mm: fell in the crossing at 13.9 s; h_g 0.50 m and 0.52 m fall in normal
-  walking (the COG sinks and the trunk pitches 60-90 mrad in single support); swing gains 900/60: fell 7.5 s.
+  heel on the far edge).  Now (announced at 8.0 s): 15 steps, 0 contact cycles, toes 33.7 mm / heels 30.0 mm,
+  10.0 mm over the top, COG error 15.6 / 6.9 mm (max / rms); with the plan made at t = 0 and without the stance
+  roll admittance 34 / 21 mm and 16.8 / 6.8 mm.
+* measured with the plan made at t = 0 (before the announcement was causal), failed variants (10 A): 0.8 +
+  0.3 s, h_f 0.08 m (crossing 0.364 m, reachable, knee >= 0.26 rad): a heel 16 mm on the far edge, 21 contact
+  cycles, fell after 10 steps; with the stance roll admittance no fall but 12 contact cycles (a heel 10 mm on
+  the far edge); with a 5 mm margin: fell 17.9 s; 0.8 + 0.2 s: fell 17.3 s; 0.8 + 0.2 s with 30 mm: fell in
+  the crossing at 13.9 s; h_g 0.50 m and 0.52 m fall in normal walking (the COG sinks and the trunk pitches
+  60-90 mrad in single support); swing gains 900/60: fell 7.5 s.
 * a 0.12 m sole (Table 2.1's foot link length; in a copy of the rig): crossing 0.249 m, reachable (knees
   >= 0.6 rad), 20 steps without a fall, but the robot yaws 11.5 degrees in its first two steps (0.2 with the
   0.24 m sole): the dead-reckoned plan puts a heel on the box.  A 0.18 m sole (crossing 0.302 m): 1458
@@ -144,17 +184,19 @@ only 97.1 % / 21.29 / 8.11 mm; K 150, 20 mm 94.9 % / 15.08 / 7.13 mm; K 100, 30 
 
 from __future__ import annotations
 
+import copy
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 from acceldrive.gait.biped import JOINT_NAMES, LEFT, RIGHT, BipedModel, from_sim_joints, to_sim_joints
 from acceldrive.gait.closedloop import GaitLoop, _hull, polygon_margin_m
-from acceldrive.gait.errors import InvalidParameter, KinematicsError, StrideBeyondReach
+from acceldrive.gait.errors import InvalidParameter, KinematicsError, NoWayPast, StrideBeyondReach
 from acceldrive.gait.obstacle import Cuboid, FootEdges, FootholdPlan, plan_footholds
 from acceldrive.gait.params import G_M_S2
 from acceldrive.gait.walker import VspWalker, WalkParams, WalkSample
@@ -187,6 +229,7 @@ class TaskGainWbc(WholeBodyController):
             raise InvalidParameter(f"ds_foot_scale must be in [0, 1], got {ds_foot_scale}")
         self.ds_foot_scale = float(ds_foot_scale)
         self.double_support = False
+
     def row_gains(self) -> tuple[np.ndarray, np.ndarray]:
         kp, kv = self.kp.copy(), self.kv.copy()
         if self.double_support:
@@ -242,8 +285,9 @@ class StartedWalker:
     @property
     def duration_s(self) -> float:
         """Until the middle of the double support after the last planned step lands."""
-        return self.t_walk_s + self._real_from_walker(self.t0_w + self.n_steps * self.p.t_cycle_s
-                                                      + self.p.t_double_s / 2.0)
+        w = self.walker
+        return self.t_walk_s + self._real_from_walker(self.t0_w + w.cycle_start_s(self.n_steps)
+                                                      + w.gait(self.n_steps).t_double_s / 2.0)
 
     def _real_from_walker(self, t_w: float) -> float:
         d = t_w - self.t0_w  # walker time after the ramp: tau - t_ramp/2
@@ -301,8 +345,72 @@ class StartedWalker:
             return 0
         t_w, _, _ = self.walker_time(t_s)
         p = self.p
-        # the foot lands on F[c+2] at tau = T_single/2 of cycle c: F[3] at cycle 1
-        return max(0, int(math.floor((t_w - p.t_single_s / 2.0 - p.swing_overlap_s) / p.t_cycle_s + 1e-9)))
+        # the foot lands on F[c+2] at tau = T_single/2 + overlap of cycle c: F[3] at cycle 1
+        return max(0, self.walker.cycle_index(t_w - p.t_single_s / 2.0 - p.swing_overlap_s, 1e-9))
+
+    def free_cycle(self, t_s: float) -> int:
+        """The first walker cycle k that a plan made at real time t may still change: its swing (to F[k+2], lifting
+        off in cycle k-1 after the double support) is still on the ground at t; F[0..k+1] are committed."""
+        p = self.p
+        c, tau = self.walker.cycle_at(self.walker_time(t_s)[0])
+        return c + 1 if tau <= p.t_single_s / 2.0 + self.walker.gait(c).t_double_s - p.swing_overlap_s else c + 2
+
+    def announced(self, t_s: float, steps_m: np.ndarray,
+                  cycle_params: Sequence[WalkParams] | None = None) -> StartedWalker:
+        """This walk replanned at real time t (an obstacle announced): the footholds F[3], ... ``steps_m``, of which
+        the ones committed at t (F[0..k+1], k = :meth:`free_cycle`) must be this walk's, and ``cycle_params`` the
+        gaits of cycles k, k+1, ... (None: this walk's).  :meth:`VspWalker.continued`: the references before t are
+        this walk's; the first free foothold F[k+2] absorbs the running divergent component."""
+        steps = np.asarray(steps_m, dtype=float)
+        if steps.ndim != 2 or steps.shape[1] != 2:
+            raise InvalidParameter(f"steps_m must be (n, 2) footholds (x, y) [m], got shape {steps.shape}")
+        new = copy.copy(self)
+        new.walker = self.walker.continued(self.free_cycle(t_s), np.vstack([self.footholds[:3], steps]), cycle_params,
+                                           tail_cycles=2)
+        new.n_steps = len(steps)
+        new.footholds = new.walker.footholds
+        return new
+
+    def announce_obstacle(self, t_s: float, cuboid: Cuboid, gaits: Sequence[WalkParams], ctl: WholeBodyController,
+                          q0: np.ndarray, w_max_m: float = 0.40, safety_m: tuple[float, float] = (0.02, 0.02),
+                          foot: FootEdges | None = None) -> tuple[StartedWalker, FootholdPlan]:
+        """This walk with ``cuboid`` announced at real time t (module docstring, "Obstacle"): for each gait in turn
+        (the first normally this walk's own), the footholds past it (:func:`obstacle_steps`, orbital margin from
+        that gait's swing) from F[k+3] on, k = :meth:`free_cycle`, F[k+2] the walk's next foothold moved by
+        :meth:`announced`; cycle k keeps the running double support and the gait runs from cycle k+1 (its swing
+        height and lift from the swing to F[k+2]), so F[k+2] has almost nothing to absorb (0.6 / 0.5 mm for the
+        spanner at 8.0 s, against 41 / 59 mm with the double support changed in cycle k and the obstacle's
+        footholds from F[k+2]); :func:`check_reach` from t.  The first gait that passes is used; a switch from
+        the first one is reported in the plan's messages.  Refused: NoWayPast if every gait found no way past,
+        else StrideBeyondReach, naming each gait tried and why."""
+        if not gaits:
+            raise InvalidParameter("announce_obstacle needs at least one gait to try")
+        k = self.free_cycle(t_s)
+        tried: list[tuple[Exception, str]] = []
+        for i, g in enumerate(gaits):
+            what = f"T_double {g.t_double_s} s, swing height {g.swing_height_m} m, lift {g.swing_lift_s} s"
+            try:
+                steps, plan = obstacle_steps(self.p, 0, cuboid, k, w_max_m=w_max_m, safety_m=safety_m, foot=foot,
+                                             crossing=g)
+                cycle_params = [replace(g, t_double_s=self.walker.gait(k).t_double_s)] + [g] * (len(steps) + 2 - k)
+                sw = self.announced(t_s, steps, cycle_params)
+                check_reach(sw, ctl, q0, t_s)
+            except NoWayPast as exc:
+                tried.append((exc, f"{what}: {exc}"))
+                continue
+            except StrideBeyondReach as exc:
+                tried.append((exc, f"{what}: {plan.messages[-1]}: {exc}"))
+                continue
+            if i > 0:
+                t_k = self.t_walk_s + self._real_from_walker(sw.walker.cycle_start_s(k + 1))
+                plan.messages.append(f"gait switched at cycle {k + 1} for the crossing: {what} from t = {t_k:.2f} s "
+                                     f"(swing height and lift from the swing to F[{k + 2}]); the walk's own gait "
+                                     f"({gaits[0].t_double_s} s, {gaits[0].swing_height_m} m, {gaits[0].swing_lift_s} "
+                                     f"s): {tried[0][0]}")
+            return sw, plan
+        cls = NoWayPast if all(isinstance(e, NoWayPast) for e, _ in tried) else StrideBeyondReach
+        raise cls(f"obstacle announced at {t_s} s: no gait tried gets past it: " + "; ".join(m for _, m in tried)
+                  + " (acceldrive.gait.simwalk.spanner_options steps over the spanner at h_g 0.46 m, 20 A)")
 
 
 def rig_box_cuboid(terrain) -> Cuboid:
@@ -314,25 +422,31 @@ def rig_box_cuboid(terrain) -> Cuboid:
 def obstacle_steps(params: WalkParams, n_before: int, cuboid: Cuboid, announce_cycle: int,
                    w_max_m: float = 0.40, w_approach_m: float = 0.12,
                    safety_m: tuple[float, float] = (0.02, 0.02),
-                   foot: FootEdges | None = None) -> tuple[np.ndarray, FootholdPlan]:
+                   foot: FootEdges | None = None,
+                   crossing: WalkParams | None = None) -> tuple[np.ndarray, FootholdPlan]:
     """Footholds F[3], ... of :class:`StartedWalker` past ``cuboid`` announced in walker cycle
     ``announce_cycle``: the nominal strides up to the ones committed then (the support foot F[c+1] and
     the foot in swing to F[c+2], as in :func:`~acceldrive.gait.scenarios.spanner_walk`), then
     :func:`~acceldrive.gait.obstacle.plan_footholds` (stamp area and step over, or step aside, or NoWayPast).
-    ``foot``: the sole's edges (F of 2.58-2.61; default the Table 2.1 model's, run_sim_walk gives the rig's)."""
+    ``foot``: the sole's edges (F of 2.58-2.61; default the Table 2.1 model's, run_sim_walk gives the rig's).
+    ``crossing``: the gait of the swings after the announcement (its swing height and lift then move give the
+    orbital margin of 2.62); default ``params``."""
     b, L = params.half_width_m, params.stride_m
     k_next = max(announce_cycle + 3, 3)
     F = [np.array([b if k % 2 == 0 else -b, (k - 2) * L]) for k in range(0, max(k_next, n_before + 3))]
     F[0], F[1] = np.array([b, -L]), np.array([-b, 0.0])
     sup = (1 if (k_next - 1) % 2 == 0 else -1, float(F[k_next - 1][0]), float(F[k_next - 1][1]))
     oth = (-sup[0], float(F[k_next - 2][0]), float(F[k_next - 2][1]))
-    lift_frac = params.swing_lift_s / (params.t_single_s + 2.0 * params.swing_overlap_s)  # of the swing's time
-    plan = plan_footholds(sup, oth, cuboid, params.stride_m, w_max_m, params.swing_height_m, b, foot or FootEdges.table_2_1(),
-                          safety_m, w_approach_m=w_approach_m, width_max_m=params.width_max_m, lift_frac=lift_frac)
+    g = crossing or params
+    lift_frac = g.swing_lift_s / (g.t_single_s + 2.0 * g.swing_overlap_s)  # of the swing's time
+    plan = plan_footholds(sup, oth, cuboid, params.stride_m, w_max_m, g.swing_height_m, b,
+                          foot or FootEdges.table_2_1(), safety_m, w_approach_m=w_approach_m,
+                          width_max_m=params.width_max_m, lift_frac=lift_frac)
     steps = np.vstack([np.array(F[3:k_next]).reshape(-1, 2), np.array([[x, y] for _, x, y in plan.footholds])])
     return steps, plan
 
 
+FEET_GAP_M = 0.02  # PushTrigger: the least lateral gap between the soles' inner edges in a replanned step [m]
 _KNEES = [JOINT_NAMES.index("r_knee_pitch"), JOINT_NAMES.index("l_knee_pitch")]
 _ANKLE_ROLL = {RIGHT: JOINT_NAMES.index("r_ankle_roll"), LEFT: JOINT_NAMES.index("l_ankle_roll")}
 
@@ -406,12 +520,19 @@ class SimWalkOptions:
     chunk_s: float = 0.05
     flat_ground: bool = True  # keep only the rig's plane terrain
     #: the rig's box named "obstacle" (biped3d: Table 2.3's cuboid 0.85 m ahead) announced to the planner at
-    #: this time [s] (section 2.5.4: 8.0 s); its footholds replace ``n_steps`` (obstacle_steps); None = no
-    #: obstacle plan (the box is then on the ground only if ``flat_ground`` is False)
+    #: this time [s] (section 2.5.4: 8.0 s): ``n_steps`` (at least up to then) are walked until it, its footholds
+    #: from then on (StartedWalker.announce_obstacle); None = no obstacle plan (the box is then on the ground only
+    #: if ``flat_ground`` is False)
     obstacle_announce_s: float | None = None
     obstacle_height_m: float | None = None  # the box made this tall (in memory), e.g. too tall to step over
     obstacle_w_max_m: float = 0.40  # largest stride w_max of (2.63-2.65), also the walker's reach then
     obstacle_safety_m: tuple[float, float] = (0.02, 0.02)  # M^s of (2.58-2.61), (lateral x, travel y)
+    #: gaits tried, in order, when the walk's own cannot cross the obstacle (check_reach refuses it): (T_double [s],
+    #: swing height h_f [m], lift then move [s]) for every cycle from the first one the announcement may change
+    #: (module docstring, "Obstacle").  Measured with check_reach alone on the default gait (T_single 0.8 s) and
+    #: the spanner at 8.0 s: (0.5, 0.08, 0.05), (0.5, 0.08, 0.1), (0.5, 0.06, 0.05), (0.4, 0.08, 0.05) refused,
+    #: (0.3, 0.08, 0.05) reachable.  () = the walk's gait or a refusal
+    obstacle_crossing_gaits: tuple[tuple[float, float, float], ...] = ((0.3, 0.08, 0.05),)
     #: the drives' current limit and the motor amplifiers' saturation, both set to this (in memory) [A];
     #: None = the rig's (biped3d: 10 A, an assumption: the RE40's continuous current is 3.33 A, its stall 41 A)
     current_limit_A: float | None = None
@@ -426,6 +547,10 @@ class SimWalkOptions:
     #: (w = sqrt(g / (h_g + d))) is off the reference by more than this [m], replan so that the excess
     #: over it is passive and the footholds absorb it (run_sim_walk's law); None = never
     shove_replan_xi_m: float | None = None
+    #: push detection for stepping-point modification (2.4.1; :class:`PushTrigger`): a change of the trunk IMU's
+    #: roll rate (SensImu RollRate, on the bus) by more than this within ``push_window_s`` [rad/s]; None = off
+    push_roll_rate_rad_s: float | None = None
+    push_window_s: float = 0.01
     log_path: Path | None = None  # bus log (.blf or .log), every frame both ways; None = none
     video_path: Path | None = None  # .mp4 of the run (the simulator's VideoRecorder, camera following the trunk)
     video_fps: float = 25.0
@@ -458,6 +583,8 @@ class SimWalkResult:
     #: a CoP on an edge means the sole carries load only along that edge, i.e. it is rolling on it
     zmp_off_edge_fraction: float = float("nan")
     obstacle_plan: FootholdPlan | None = None
+    #: pushes seen by PushTrigger (push_roll_rate_rad_s) and the stepping-point modification of each
+    pushes: tuple[PushEvent, ...] = ()
     obstacle_contact_cycles: int = 0  # host cycles with any contact between the robot and the obstacle
     messages: tuple[str, ...] = ()  # degraded footholds and other reports of the walker
 
@@ -493,6 +620,105 @@ def imu_trunk_R(roll_rad: float, pitch_rad: float) -> np.ndarray:
 #: the sole corners of biped3d's force sensors in this model's sole frame (x lateral, y travel), in the
 #: rig's order front_left, front_right, rear_left, rear_right (rig foot points (+-0.12, +-0.07) m)
 SOLE_CORNERS_M = np.array([[-0.07, 0.12, 0.0], [0.07, 0.12, 0.0], [-0.07, -0.12, 0.0], [0.07, -0.12, 0.0]])
+
+
+@dataclass
+class PushEvent:
+    """One push seen by :class:`PushTrigger` and what the stepping-point modification did with it."""
+
+    t_detect_s: float
+    roll_rate_change_rad_s: float  # SensImu RollRate change over the detection window
+    t_replan_s: float  # when VspWalker.replan_at took it (a landing or a double support defers it)
+    xi_change_m: float  # lateral divergent component the push added (measured - reference, over the push)
+    width_asked_m: float  # landing foot's lateral step (signed to its side) that taking all of it by stepping asks
+    width_nominal_m: float
+    width_m: float  # the step planned: stepping takes the share of the push its reach allows
+    share: float  # that share, 0..1 (the COG feedback and the ankle reject the rest)
+
+
+class PushTrigger:
+    """Disturbance detection and stepping-point modification of 2.4.1 for a lateral push.
+
+    Detection.  The thesis watches the ZMP; on biped3d the sole CoP, the joints' divergent component and the
+    drives' reaction torque observers all vary in normal walking by more than Fig. 2-15's 2 N s push changes
+    them, but the trunk's roll rate does not (module docstring, "Shove"): a change of SensImu's RollRate by
+    more than ``threshold_rad_s`` within ``window_s`` is a push.
+    Response.  ``settle_s`` after the detection, the change of the lateral divergent component xi = r + r'/w
+    since just before it (the push's, not the gait's own tracking error, which the feedback keeps rejecting)
+    is what the push did.  Stepping alone -- the reference made passive to all of it, the landing foot and
+    the footholds after it replanned (VspWalker.replan_at) -- asks a lateral step that grows as e^(w t) with
+    the time t left to the landing; beyond the legs' reach (``width_min_m`` .. ``width_max_m``) it would be
+    clipped and the plan diverges (measured: a 2 N s push 0.2 s after lift-off asks 0.505 m or a crossing
+    step, and the robot falls in the next step).  So the replanning makes passive the share of the push
+    whose step is within reach (the step is linear in it) and the whole-body feedback (COG, stance ankle)
+    rejects the rest.  A replanning the walker declines (no foot in the air) is retried every cycle."""
+
+    def __init__(self, walker: StartedWalker, loop: GaitLoop, threshold_rad_s: float, window_s: float,
+                 w_rad_s: float, dt_s: float, refractory_s: float, settle_s: float = 0.02,
+                 min_width_m: float = 0.0) -> None:
+        """``min_width_m``: the least lateral step a push may be replanned to, besides the walker's width_min_m
+        (WalkParams' 0.10 m is the Table 2.1 model's; biped3d's soles are 0.14 m wide, and a push replanned to
+        0.10 m fell)."""
+        self.walker, self.loop = walker, loop
+        self.min_width_m = min_width_m
+        self.threshold, self.w, self.settle_s, self.refractory_s = threshold_rad_s, w_rad_s, settle_s, refractory_s
+        n = max(1, int(round(window_s / dt_s)))
+        self._rate: deque = deque(maxlen=n + 1)
+        self._xi: deque = deque(maxlen=n + 1)
+        self._t_detect: float | None = None
+        self._xi0 = self._d_rate = 0.0
+        self._pending: PushEvent | None = None
+        self._n_replans = 0
+        self._t_last = -math.inf
+        self.events: list[PushEvent] = []
+
+    def observe(self, t_s: float, roll_rate_rad_s: float, dxi_m: np.ndarray, ref: TaskRef, dr_m: np.ndarray) -> None:
+        """One host cycle: the IMU's roll rate, ``dxi_m`` the measured - reference divergent component (x, y),
+        ``dr_m`` the measured - reference COG position, ``ref`` this cycle's task reference."""
+        loop = self.loop
+        self._rate.append(roll_rate_rad_s)
+        self._xi.append(float(dxi_m[0]))
+        if self._pending is not None:
+            if len(loop.replans) > self._n_replans:  # taken in this cycle's loop.cycle
+                self._pending.t_replan_s = loop.replans[-1][0]
+                self.events.append(self._pending)
+                self._pending, self._t_detect, self._t_last = None, None, t_s
+            else:  # declined: ask again
+                self._request(t_s, dxi_m, ref, dr_m)
+            return
+        if self._t_detect is None:
+            if (len(self._rate) == self._rate.maxlen and abs(self._rate[-1] - self._rate[0]) > self.threshold
+                    and t_s - self._t_last >= self.refractory_s):
+                self._t_detect, self._xi0 = t_s, self._xi[0]
+                self._d_rate = self._rate[-1] - self._rate[0]
+            return
+        if t_s - self._t_detect >= self.settle_s:
+            self._request(t_s, dxi_m, ref, dr_m)
+
+    def _request(self, t_s: float, dxi_m: np.ndarray, ref: TaskRef, dr_m: np.ndarray) -> None:
+        xi_push = float(dxi_m[0]) - self._xi0
+        # the step that taking all of it by stepping asks: the same replanning on a copy with the width unlimited
+        trial = copy.deepcopy(self.walker)
+        trial.walker.p = replace(trial.walker.p, width_min_m=-5.0, width_max_m=5.0)
+        pos, vel = ref.cog_p_m[:2] + dr_m, ref.cog_v_m_s[:2] + self.w * (np.array([xi_push, 0.0]) - dr_m)
+        c = trial.replan_at(t_s, pos, vel)
+        self._n_replans = len(self.loop.replans)
+        if c < 0:  # no foot in the air: GaitLoop would decline too; ask again next cycle
+            self._pending = PushEvent(self._t_detect, self._d_rate, math.nan, xi_push, math.nan, math.nan, math.nan, 0.0)
+            return
+        wk, p = self.walker.walker, self.walker.walker.p
+        k = c + 2  # the redirected landing (replan_at's cycle c lands on F[c+2])
+        side = wk.side(k)
+        nominal = side * float(wk.footholds[k][0] - wk.footholds[k - 1][0])
+        asked = side * float(trial.walker.footholds[k][0] - trial.walker.footholds[k - 1][0])
+        limit = p.width_max_m if asked > nominal else max(p.width_min_m, self.min_width_m)
+        share = 1.0 if abs(asked - nominal) < 1e-9 else min(1.0, max(0.0, (limit - nominal) / (asked - nominal)))
+        e = np.array([share * xi_push, 0.0])
+        loop = self.loop
+        loop.replan_state = (ref.cog_p_m[:2] + dr_m, ref.cog_v_m_s[:2] + self.w * (e - dr_m))
+        loop.replan_pending = True
+        self._pending = PushEvent(self._t_detect, self._d_rate, math.nan, xi_push, asked, nominal,
+                                  nominal + share * (asked - nominal), share)
 
 
 def sole_corners_m(points_m) -> np.ndarray:
@@ -553,6 +779,10 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         raise InvalidParameter(f"video_path {str(opt.video_path)!r}: expected a .mp4 file")
     if opt.log_path is not None and Path(opt.log_path).suffix.lower() not in (".blf", ".log"):
         raise InvalidParameter(f"log_path {str(opt.log_path)!r}: expected a .blf or .log bus log")
+    for name in ("push_roll_rate_rad_s", "push_window_s"):
+        v = getattr(opt, name)
+        if v is not None and not (math.isfinite(v) and v > 0.0):
+            raise InvalidParameter(f"{name} must be finite and > 0 (or None for push_roll_rate_rad_s), got {v}")
     for name in ("shove_replan_xi_m", "zmp_replan_margin_m"):
         v = getattr(opt, name)
         if v is not None and not (math.isfinite(v) and v >= (0.0 if name == "zmp_replan_margin_m" else 1e-9)):
@@ -622,19 +852,23 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     sw = StartedWalker(opt.params, opt.n_steps, stand_cog + off, opt.t_stand_s, opt.t_shift_s, opt.t_ramp_s)
     plan = None
     if box is not None:  # the footholds past the obstacle, from the ones committed at the announcement
-        t_w, _, _ = sw.walker_time(max(opt.obstacle_announce_s, sw.t_walk_s))
         # the crossing stride of (2.65) is up to w_max (as scenarios.spanner_walk): the walker's reach widened to it
         p_obs = replace(opt.params, stride_max_m=max(opt.params.stride_max_m, opt.obstacle_w_max_m))
-        steps, plan = obstacle_steps(p_obs, 0, rig_box_cuboid(box), int(t_w // p_obs.t_cycle_s),
-                                     w_max_m=opt.obstacle_w_max_m, safety_m=opt.obstacle_safety_m,
-                                     foot=sole_edges(corners))
-        sw = StartedWalker(p_obs, len(steps), stand_cog + off, opt.t_stand_s, opt.t_shift_s, opt.t_ramp_s, steps)
-        try:
-            check_reach(sw, ctl, q_stand, opt.obstacle_announce_s)
-        except StrideBeyondReach as exc:
-            raise StrideBeyondReach(f"{plan.messages[-1]}: {exc} (measured to step over the spanner: T_double 0.3 s, "
-                                    "swing height 0.08 m, lift 0.05 s; or acceldrive.gait.simwalk.spanner_options)"
-                                    ) from None
+        k = sw.free_cycle(opt.obstacle_announce_s)  # the first cycle the announcement may change
+        # the walk as it runs until the announcement: the unannounced one (at least up to cycle k)
+        sw = StartedWalker(p_obs, max(opt.n_steps, k), stand_cog + off, opt.t_stand_s, opt.t_shift_s, opt.t_ramp_s)
+        gaits = [p_obs]  # the walk's own gait first, then the crossing gaits (SimWalkOptions.obstacle_crossing_gaits)
+        for i, v in enumerate(opt.obstacle_crossing_gaits):
+            if not (len(v) == 3 and all(math.isfinite(x) for x in v)):
+                raise InvalidParameter(f"obstacle_crossing_gaits[{i}] = {v}: expected (T_double s, swing height m, "
+                                       "lift s), finite")
+            gaits.append(replace(p_obs, t_double_s=v[0], swing_height_m=v[1], swing_lift_s=v[2]))
+            try:
+                VspWalker.cycle_gaits(p_obs, gaits[-1:], 1)
+            except InvalidParameter as exc:
+                raise InvalidParameter(f"obstacle_crossing_gaits[{i}] = {v}: {exc}") from None
+        sw, plan = sw.announce_obstacle(opt.obstacle_announce_s, rig_box_cuboid(box), gaits, ctl, q_stand,
+                                        opt.obstacle_w_max_m, opt.obstacle_safety_m, sole_edges(corners))
     right_err = fk0.sole_p_m[RIGHT] + off - sw._s0.other_sole_m
     if np.max(np.abs(right_err)) > 1e-6:
         raise InvalidParameter(f"standing pose's right sole is {right_err} m off the foothold F[2]")
@@ -667,6 +901,12 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     q_walk = ctl.solve_posture(q_stand, s0.stance, s0.task, None, s0.stance_sole_m)
     pelvis_drop = float(fk0.pelvis_p_m[2] - model.fk(q_walk, s0.stance, None, s0.stance_sole_m).pelvis_p_m[2])
     state = {"sat": 0, "fell": False, "reason": "", "t_fall": None, "t_replan": -math.inf, "z_fall": None}
+    push = None
+    if opt.push_roll_rate_rad_s is not None:
+        if rig.imu is None:
+            raise InvalidParameter(f"rig {opt.rig}: push_roll_rate_rad_s needs an [imu] board on the bus")
+        push = PushTrigger(sw, loop, opt.push_roll_rate_rad_s, opt.push_window_s, w_vsp, rig.host_period_s,
+                           opt.params.t_cycle_s, min_width_m=2.0 * half_width_sole + FEET_GAP_M)
 
     def law(t_s: float, fb) -> list[float]:
         q = from_sim_joints({n: f.pos_rad for n, f in zip(names, fb)})
@@ -685,6 +925,8 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         dxi = dr + dv / w_vsp  # divergent component r + r'/w, measured - reference
         logs["xi_err"].append(-dxi[0])
         logs["sway"].append(out.fk.cog_m[:2] - loop.stance_p_m[:2])
+        if push is not None and sw.phase(t_s) == "walk" and t_s >= sw.t_walk_s + sw.t_ramp_s:
+            push.observe(t_s, boards.attitude(rig.imu.node)[2], dxi, s.task, dr)
         a = opt.shove_replan_xi_m
         if a is not None and abs(dxi[0]) > a and t_s - state["t_replan"] >= opt.params.t_cycle_s:
             # 2.4.1 with the ankle in the loop: the feedback keeps rejecting up to a of the divergent
@@ -799,7 +1041,8 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         single_support_samples=n_ss, min_trunk_height_m=float(lg["h"].min()), max_tilt_rad=float(lg["tilt"].max()),
         saturated_cycles=state["sat"], missing_feedback_cycles=mini.missing_feedback, wall_s=wall,
         real_time_factor=(float(t[-1]) / wall if t.size and wall > 0 else 0.0), summary=summary, log=lg,
-        replans=len(loop.replans), messages=tuple(sw.walker.messages), obstacle_plan=plan,
+        replans=len(loop.replans), pushes=tuple(push.events) if push is not None else (),
+        messages=tuple(sw.walker.messages), obstacle_plan=plan,
         obstacle_contact_cycles=int(lg["obstacle_contact"].sum()) if lg["obstacle_contact"].size else 0)
 
 
