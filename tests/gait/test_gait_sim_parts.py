@@ -194,4 +194,8 @@ def test_sim_walk_refuses_bad_options_before_starting():
         run_sim_walk(SimWalkOptions(current_limit_A=50.0))
     with pytest.raises(InvalidParameter, match="obstacle_safety_m"):
         run_sim_walk(SimWalkOptions(obstacle_announce_s=8.0, obstacle_safety_m=(0.02, -0.01)))
+    with pytest.raises(InvalidParameter, match="push_roll_rate_rad_s must be finite and > 0, got -0.1"):
+        run_sim_walk(SimWalkOptions(push_roll_rate_rad_s=-0.1))
+    with pytest.raises(InvalidParameter, match="push_window_s"):
+        run_sim_walk(SimWalkOptions(push_roll_rate_rad_s=0.13, push_window_s=math.nan))
     assert math.isfinite(SimWalkOptions().params.h_m)

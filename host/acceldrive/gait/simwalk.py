@@ -782,7 +782,7 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
     for name in ("push_roll_rate_rad_s", "push_window_s"):
         v = getattr(opt, name)
         if v is not None and not (math.isfinite(v) and v > 0.0):
-            raise InvalidParameter(f"{name} must be finite and > 0 (or None for push_roll_rate_rad_s), got {v}")
+            raise InvalidParameter(f"{name} must be finite and > 0, got {v}")
     for name in ("shove_replan_xi_m", "zmp_replan_margin_m"):
         v = getattr(opt, name)
         if v is not None and not (math.isfinite(v) and v >= (0.0 if name == "zmp_replan_margin_m" else 1e-9)):
