@@ -96,12 +96,14 @@ in 20 unpushed steps.  What the stepping can do with it is set by the LIPM's e^(
 the landing: at 9.5 s the swing lifted off 0.2 s before, and taking all of the push by stepping asks a
 0.505 m wide step (push toward the swing side) or a crossing step (-0.145 m, toward the stance foot's
 outside); 0.3 s before a landing it would ask 0.236 / 0.124 m (``make bench-gait-walk``, "stepping alone").
-So PushTrigger makes passive only the share within reach.  Measured: 2 N s over the stance foot: share 0.10
-(width 0.18 -> 0.16 m), no fall, sway back to 1.3 mm of the unpushed run in the fourth step (5.7, 11.1, 15.0
-mm in the three before; footholds fixed: 3.3, 1.6, 1.4 mm); toward the swing side: share 0.66 (0.40 m), no
-fall, but the wide step's own roll is detected as a second push 3.3 s later and the sway stays 50 mm off for
-4 steps; 12 N s falls with it as with the footholds fixed.  On this robot the ankle and COG feedback
-recover a push of this size better than a step does.  The feet's least width for a push's step is the
+So PushTrigger makes passive only the share within reach.  Measured (``make bench-gait-walk``, shove table;
+lateral sway relative to the stance sole against the unpushed run, per step after the push): 2 N s over the
+stance foot: share 0.10 (width 0.18 -> 0.16 m), no fall, 5.7, 4.8, 3.7, 2.1 mm (footholds fixed: 3.3, 1.6,
+1.4, 1.9); toward the swing side: share 0.66 (0.18 -> 0.40 m), no fall, 48.4, 54.7, 6.9, 13.6 mm -- the wide
+step's own aftermath is detected as a second push (replanned at 13.30 s, 0.40 m again); fixed: 4.0, 0.7, 0.9,
+0.3; 10 N s over: share 0.04, 18.6, 1.6, 3.0, 0.8 mm (fixed 16.3, 6.2, 3.9, 3.4; 60 mm band 20.1, 1.6, 2.3,
+3.5); largest impulse survived 11-12 N s as with the footholds fixed (band: 10-11).  On this robot the ankle
+and COG feedback recover a push of this size better than a step does.  The feet's least width for a push's step is the
 soles' width + FEET_GAP_M (WalkParams' 0.10 m overlaps biped3d's 0.14 m soles: a push replanned to it fell).
 
 Obstacle (``obstacle_announce_s``): the rig's box as the planner's cuboid (:func:`rig_box_cuboid`), the
@@ -119,10 +121,9 @@ is walked to the end and a switch is reported (FootholdPlan.messages, printed by
 if none passes: StrideBeyondReach (NoWayPast if no gait found a way past), naming each gait tried and why.
 The references before the announcement are the unannounced walk's (to 1e-12 m; the bounded COG plan of
 from_footholds would otherwise anticipate the obstacle: 0.34 mm and 1.2 mm/s at 8.0 s when planned from t = 0,
-as up to this change).  Measured: the 0.12 m box announced at 3.5 s: stepping aside shifts the line 0.265 m
-over 6 steps, but every other step then narrows to 0.136 m, below biped3d's width_min of 0.16 m (the soles
-and FEET_GAP_M): refused (StrideBeyondReach; before that width limit it was passed, no fall, no contact);
-announced at 8.0 s it is refused (NoWayPast, no room left to step aside, for either gait tried).
+as up to this change).  Measured: the 0.12 m box announced at 3.5 s is passed by stepping aside (line shifted
+0.265 m over 6 steps, 18 steps, no fall, 0 contact cycles, COG error 15.2 / 7.2 mm); announced at 8.0 s it is
+refused (NoWayPast, no room left to step aside, for either gait tried).
 
 The spanner (near face 0.85 m ahead, announced at 8.0 s), measured (``make bench-gait-walk``, obstacle table;
 gaps: loaded toes before the near face / heels past the far face, and the lowest sole point over the box's top):
