@@ -89,7 +89,7 @@ Push detection (``push_roll_rate_rad_s``, :class:`PushTrigger`), measured on 10 
 2 N s at 9.5 s against the same run unpushed (probes of the host's inputs; the push is toward +x, the
 stance foot's outside): the joints' xi moves 11 mm in 10 ms, normal walking up to 34 mm in 5 ms; the drives'
 reaction torque estimates (FbFd MotorTauReac) change less than in normal walking on every joint; the sole
-CoP moves < 5 mm; the trunk's roll rate (SensImu RollRate) changes by 0.179 rad/s in 10 ms, normal walking by
+CoP moves at most 7 mm (normal walking sweeps it tens of mm each step); the trunk's roll rate (SensImu RollRate) changes by 0.179 rad/s in 10 ms, normal walking by
 at most 0.093 (at landings).  (pybullet's trunk acceleration would too, 8.45 against 3.40 m/s^2, but SensImu
 carries no accelerometer.)  Threshold 0.13 rad/s: the push detected 7 ms after it starts, and no detection
 in 20 unpushed steps.  What the stepping can do with it is set by the LIPM's e^(w t) over the time left to
