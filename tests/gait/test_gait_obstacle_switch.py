@@ -45,6 +45,12 @@ def test_the_walk_switches_to_the_crossing_gait_after_the_announcement(spanner):
     assert "beyond the legs' reach" in plan.messages[-1]  # why the walk's own gait was not kept
     assert [g.t_double_s for g in sw.walker.gaits[:6]] == [0.5] * 5 + [0.3]
     assert (sw.walker.gaits[4].swing_height_m, sw.walker.gaits[3].swing_height_m) == (0.08, 0.04)  # m
+    # back to the walk's own gait once both feet are past the off-limits area: F[12], F[13] at 1.062 m land in
+    # cycles 10 and 11; the swings after them (from past the spanner) and the double supports from cycle 12 on
+    assert all(sw.footholds[j][1] >= plan.off_limits.y_max_m for j in (12, 13)) and sw.footholds[11][1] < 0.8
+    assert [g.t_double_s for g in sw.walker.gaits[5:]] == [0.3] * 7 + [0.5] * (sw.walker.n_cycles - 12)
+    assert [g.swing_height_m for g in sw.walker.gaits[11:13]] == [0.08, 0.04]  # m
+    assert "back to the walk's own gait from cycle 12 (t = 17.50 s, both feet past it)" in plan.messages[-1]
     # the references before the announcement are the unannounced walk's (the plan does not anticipate it)
     t = np.arange(0.0, 8.0, 0.004)
     for f in ("cog_p_m", "cog_v_m_s", "cog_a_m_s2", "swing_p_m", "swing_v_m_s"):

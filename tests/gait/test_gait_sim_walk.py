@@ -115,10 +115,11 @@ def test_sim_spanner_is_stepped_over_with_no_foot_touching_it():
     reach, so the walk switches by itself to the first crossing gait (0.8 + 0.3 s cycles, the seed's 0.08 m swing
     height, lift then move 0.05 s) from the first cycle the announcement may change, and steps over through the
     stamp area (2.63-2.65): no fall and not one host cycle with a robot-obstacle contact in pybullet.  The
-    references before 8.0 s are the unannounced walk's (test_gait_obstacle_switch.py).  Measured (full run, 21.4 s):
-    15 steps, 0 contact cycles, toes 22.9 mm before the near face, heels 3.9 mm past the far face, the lowest sole
-    point 6.2 mm above the box top while over it, COG error 53.1 / 12.9 mm (max / rms).  Stopped at 19.5 s, after
-    both feet have crossed (about 40 s of CPU: the crossing is at 16-18 s)."""
+    references before 8.0 s are the unannounced walk's, and the walk's own gait is back from 17.50 s, both feet
+    past the spanner (test_gait_obstacle_switch.py).  Measured (full run, 22.1 s): 15 steps, 0 contact cycles, toes
+    22.9 mm before the near face, heels 4.0 mm past the far face, the lowest sole point 6.3 mm above the box top
+    while over it, COG error 54.5 / 12.0 mm (max / rms).  Stopped at 19.5 s, after both feet have crossed and the
+    gait is back (about 40 s of CPU: the crossing is at 16-18 s)."""
     res = run_sim_walk(SimWalkOptions(obstacle_announce_s=8.0, t_max_s=19.5))
     assert res.obstacle_plan is not None and res.obstacle_plan.mode == "step_over"
     assert res.obstacle_plan.messages[-1].startswith("gait switched at cycle 5 for the crossing: T_double 0.3 s")
@@ -126,7 +127,7 @@ def test_sim_spanner_is_stepped_over_with_no_foot_touching_it():
     assert not res.fell, res.fall_reason
     assert res.obstacle_contact_cycles == 0
     assert res.steps >= 12  # F[13], the second foot past the spanner, is step 11
-    assert res.walk_cog_err_max_m < 0.08  # m: measured 53.1 mm (in the crossing)
+    assert res.walk_cog_err_max_m < 0.08  # m: measured 54.5 mm (in the crossing)
 
 
 @pytest.fixture(scope="module")

@@ -117,7 +117,8 @@ NoWayPast before anything moves); then :func:`check_reach`: the posture for ever
 the announcement on, refused (StrideBeyondReach) where none exists or a knee is within 0.15 rad of straight.
 The walk's own gait is tried first, then ``obstacle_crossing_gaits`` in order, each from cycle k+1 (its swing
 height and lift from the swing to F[k+2], which also gives the orbital margin of 2.62); the first that passes
-is walked to the end and a switch is reported (FootholdPlan.messages, printed by ``acceldrive gait walk``);
+is walked until both feet are past the off-limits area B (a step-over plan; then the walk's own gait again)
+and a switch is reported (FootholdPlan.messages, printed by ``acceldrive gait walk``);
 if none passes: StrideBeyondReach (NoWayPast if no gait found a way past), naming each gait tried and why.
 The references before the announcement are the unannounced walk's (to 1e-12 m; the bounded COG plan of
 from_footholds would otherwise anticipate the obstacle: 0.34 mm and 1.2 mm/s at 8.0 s when planned from t = 0,
@@ -132,9 +133,10 @@ gaps: loaded toes before the near face / heels past the far face, and the lowest
   it (no posture at 16.52 s, the swing sole 0.26 m ahead of the COG at h_g 0.53 m); the first crossing gait,
   T_double 0.3 s, h_f 0.08 m, lift then move 0.05 s, passes (knees >= 0.26 rad): the walk switches to it from
   cycle 5 (t = 9.80 s; F[6], the running walk's next foothold, moved 0.6 / 0.5 mm), crossing 0.353 m, stamp at
-  0.708 m after 4 strides of 0.097 m.  15 steps, no fall, 0 contact cycles, toes 22.9 mm / heels 3.9 mm,
-  6.2 mm over the top, COG error 53.1 / 12.9 mm (max / rms, the peak in the crossing step), ZMP in the sole
-  98.8 % of single support (``acceldrive gait walk --sim --obstacle-at-s 8.0``).  Changing the double support
+  0.708 m after 4 strides of 0.097 m, back to the own gait from cycle 12 (t = 17.50 s).  15 steps, no fall,
+  0 contact cycles, toes 22.9 mm / heels 4.0 mm, 6.3 mm over the top, COG error 54.5 / 12.0 mm (max / rms, the
+  peak in the crossing step), ZMP in the sole 98.8 % of single support (``acceldrive gait walk --sim
+  --obstacle-at-s 8.0``; kept to the end, the crossing gait gave 22.9 / 3.9 mm, 6.2 mm, 53.1 / 12.9 mm).  Changing the double support
   already in cycle 4 with the obstacle's footholds from F[6] moved F[6] by 41 / 59 mm (the shorter double
   support's narrower sway, the approach strides): the COG error grew to 40 mm in the approach, a toe caught the
   near face (10 contact cycles) and it fell at 14.56 s.  Before the reach check (and before the switch) the
@@ -393,7 +395,13 @@ class StartedWalker:
             try:
                 steps, plan = obstacle_steps(self.p, 0, cuboid, k, w_max_m=w_max_m, safety_m=safety_m, foot=foot,
                                              crossing=g)
-                cycle_params = [replace(g, t_double_s=self.walker.gait(k).t_double_s)] + [g] * (len(steps) + 2 - k)
+                # the gait runs from cycle k+1 until both feet are past the obstacle's off-limits area B
+                # (landing on F[j], cycle j - 2); from cycle j - 1 on (the swings from past B) the walk's own gait
+                F = np.vstack([self.footholds[:3], steps])
+                past = [j for j in range(k + 3, len(F)) if plan.mode == "step_over"
+                        and min(F[j - 1][1], F[j][1]) >= plan.off_limits.y_max_m]
+                n_g = (past[0] - 2 - k) if past else len(steps) + 2 - k
+                cycle_params = [replace(g, t_double_s=self.walker.gait(k).t_double_s)] + [g] * n_g
                 sw = self.announced(t_s, steps, cycle_params)
                 check_reach(sw, ctl, q0, t_s)
             except NoWayPast as exc:
@@ -404,8 +412,12 @@ class StartedWalker:
                 continue
             if i > 0:
                 t_k = self.t_walk_s + self._real_from_walker(sw.walker.cycle_start_s(k + 1))
+                back = ""
+                if past:
+                    t_b = self.t_walk_s + self._real_from_walker(sw.walker.cycle_start_s(past[0] - 1))
+                    back = f", back to the walk's own gait from cycle {past[0] - 1} (t = {t_b:.2f} s, both feet past it)"
                 plan.messages.append(f"gait switched at cycle {k + 1} for the crossing: {what} from t = {t_k:.2f} s "
-                                     f"(swing height and lift from the swing to F[{k + 2}]); the walk's own gait "
+                                     f"(swing height and lift from the swing to F[{k + 2}]){back}; the walk's own gait "
                                      f"({gaits[0].t_double_s} s, {gaits[0].swing_height_m} m, {gaits[0].swing_lift_s} "
                                      f"s): {tried[0][0]}")
             return sw, plan
