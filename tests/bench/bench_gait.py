@@ -257,9 +257,8 @@ def bench_sim_shove(t_push_s: float = 9.5, n_steps: int = 10) -> None:
 
 def _stepping_alone_widths(p: WalkParams, mass_kg: float, t_push_walker_s: float) -> None:
     """What stepping-point modification alone (the passive replanning of 2.4.1 with an ideal, instant detection)
-    asks of the landing foot after a lateral push: VspWalker.replan_at on the plan with the COG velocity stepped
-    by J / M, the width limits lifted so that the asked-for width shows (negative = the legs cross)."""
-    free = dataclasses.replace(p, width_min_m=-5.0, width_max_m=5.0)
+    asks of the landing foot after a lateral push: VspWalker.stepping_alone on the plan with the COG velocity
+    stepped by J / M (negative = the legs cross)."""
     c_push = int(t_push_walker_s // p.t_cycle_s)
     print(f"stepping alone (passive replanning at the push, VspWalker.replan_at): landing width asked for, m "
           f"(nominal {2 * p.half_width_m:.2f}, reach {p.width_min_m:.2f} .. {p.width_max_m:.2f}); push phase = time "
@@ -272,15 +271,16 @@ def _stepping_alone_widths(p: WalkParams, mass_kg: float, t_push_walker_s: float
         for toward in (True, False):
             row = []
             for tau in phases:
-                w = VspWalker(free, n_cycles=c_push + 4)
+                w = VspWalker(p, n_cycles=c_push + 4)
                 t = c_push * p.t_cycle_s + tau
-                pos, vel, _, _, c, _ = w.cog_state(t)
-                k = c + 2 if tau < p.t_single_s / 2.0 + p.swing_overlap_s - 0.1 else c + 3  # the foot that can still move
-                side = w.side(k)  # the landing foot's side: "toward the swing side" pushes that way
-                if w.replan_at(t, pos, vel + np.array([(side if toward else -side) * J / mass_kg, 0.0])) < 0:
+                pos, vel, _, _, _, _ = w.cog_state(t)
+                unpushed = w.stepping_alone(t, pos, vel)  # which foot can still move
+                if unpushed is None:
                     row.append(f"{'declined':>11s}")
                     continue
-                row.append(f"{side * (w.footholds[k][0] - w.footholds[k - 1][0]):11.3f}")
+                side = w.side(unpushed[0])  # the landing foot's side: "toward the swing side" pushes that way
+                _, _, asked = w.stepping_alone(t, pos, vel + np.array([(side if toward else -side) * J / mass_kg, 0.0]))
+                row.append(f"{asked:11.3f}")
             print(f"{J:4.1f} N s {'toward the swing side' if toward else 'over the stance foot':19s}" + "".join(row))
 
 

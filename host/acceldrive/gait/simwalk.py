@@ -342,6 +342,13 @@ class StartedWalker:
         t_w, _, _ = self.walker_time(t_s)
         return self.walker.replan_at(t_w, cog_xy_m, cog_v_xy_m_s)
 
+    def stepping_alone(self, t_s: float, cog_xy_m: np.ndarray, cog_v_xy_m_s: np.ndarray
+                       ) -> tuple[int, float, float] | None:
+        """:meth:`VspWalker.stepping_alone` at real time t; None whenever :meth:`replan_at` would decline."""
+        if t_s < self.t_walk_s + self.t_ramp_s:
+            return None
+        return self.walker.stepping_alone(self.walker_time(t_s)[0], cog_xy_m, cog_v_xy_m_s)
+
     def steps_done(self, t_s: float) -> int:
         """Footholds landed on since the walk started (F[3] is the first step)."""
         if t_s < self.t_walk_s:
@@ -710,26 +717,20 @@ class PushTrigger:
 
     def _request(self, t_s: float, dxi_m: np.ndarray, ref: TaskRef, dr_m: np.ndarray) -> None:
         xi_push = float(dxi_m[0]) - self._xi0
-        # the step that taking all of it by stepping asks: the same replanning on a copy with the width unlimited
-        trial = copy.deepcopy(self.walker)
-        trial.walker.p = replace(trial.walker.p, width_min_m=-5.0, width_max_m=5.0)
+        # the step that taking all of it by stepping asks (on a copy of the walker, the width unlimited)
         pos, vel = ref.cog_p_m[:2] + dr_m, ref.cog_v_m_s[:2] + self.w * (np.array([xi_push, 0.0]) - dr_m)
-        c = trial.replan_at(t_s, pos, vel)
+        alone = self.walker.stepping_alone(t_s, pos, vel)
         self._n_replans = len(self.loop.replans)
-        if c < 0:  # no foot in the air: GaitLoop would decline too; ask again next cycle
+        if alone is None:  # no foot in the air: GaitLoop would decline too; ask again next cycle
             self._pending = PushEvent(self._t_detect, self._d_rate, math.nan, xi_push, math.nan, math.nan, math.nan, 0.0)
             return
-        wk, p = self.walker.walker, self.walker.walker.p
-        k = c + 2  # the redirected landing (replan_at's cycle c lands on F[c+2])
-        side = wk.side(k)
-        nominal = side * float(wk.footholds[k][0] - wk.footholds[k - 1][0])
-        asked = side * float(trial.walker.footholds[k][0] - trial.walker.footholds[k - 1][0])
+        _, nominal, asked = alone
+        p = self.walker.walker.p
         limit = p.width_max_m if asked > nominal else max(p.width_min_m, self.min_width_m)
         share = 1.0 if abs(asked - nominal) < 1e-9 else min(1.0, max(0.0, (limit - nominal) / (asked - nominal)))
         e = np.array([share * xi_push, 0.0])
-        loop = self.loop
-        loop.replan_state = (ref.cog_p_m[:2] + dr_m, ref.cog_v_m_s[:2] + self.w * (e - dr_m))
-        loop.replan_pending = True
+        self.loop.replan_state = (pos, ref.cog_v_m_s[:2] + self.w * (e - dr_m))
+        self.loop.replan_pending = True
         self._pending = PushEvent(self._t_detect, self._d_rate, math.nan, xi_push, asked, nominal,
                                   nominal + share * (asked - nominal), share)
 
@@ -938,7 +939,8 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
         dxi = dr + dv / w_vsp  # divergent component r + r'/w, measured - reference
         logs["xi_err"].append(-dxi[0])
         logs["sway"].append(out.fk.cog_m[:2] - loop.stance_p_m[:2])
-        if push is not None and sw.phase(t_s) == "walk" and t_s >= sw.t_walk_s + sw.t_ramp_s:
+        ph = sw.phase(t_s)
+        if push is not None and ph == "walk" and t_s >= sw.t_walk_s + sw.t_ramp_s:
             push.observe(t_s, boards.attitude(rig.imu.node)[2], dxi, s.task, dr)
         a = opt.shove_replan_xi_m
         if a is not None and abs(dxi[0]) > a and t_s - state["t_replan"] >= opt.params.t_cycle_s:
@@ -955,7 +957,6 @@ def run_sim_walk(opt: SimWalkOptions | None = None) -> SimWalkResult:
                                       corners_m=corners)
             if zmp_meas is not None:
                 loop.observe_zmp(zmp_meas, opt.zmp_replan_margin_m)  # outside: the next cycle replans
-        ph = sw.phase(t_s)
         # ---- evaluation, simulator side
         f = world.sensor_forces()
         pts, loads = {}, {}

@@ -61,6 +61,7 @@ until the end of the double support, then the one on F[c+2]; during the double s
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, fields, replace
 from typing import Sequence
@@ -339,12 +340,10 @@ class VspWalker:
         to take the disturbance (replanned then, only the steps after the next one would move, each
         delayed by a cycle, so the divergent mode would grow about e^(w T) times before they act)."""
         p = self.p
+        if self.declines_replan_at(t_s, min_redirect_s):
+            return -1
         c, tau = self.cycle_at(t_s)
         ds_end = p.t_single_s / 2.0 + self.gaits[c].t_double_s
-        if p.t_single_s / 2.0 + p.swing_overlap_s - min_redirect_s <= tau <= ds_end:
-            # double support (the VSP moves between the feet) or a landing too close to redirect: no foot
-            # can take the disturbance before the next one lifts; declined (the caller may retry)
-            return -1
         if tau > ds_end and c + 1 < self.n_cycles:
             # the foot landing on F[c+3] is in the air and the VSP rests on F[c+2]: this is cycle c+1
             # before its mid single support (tau < 0 there), where its landing foot can be redirected.
@@ -371,6 +370,30 @@ class VspWalker:
             cp.degraded, cp.message = bool(msg), msg
         self.replan(c, r0, v0)
         return c
+
+    def declines_replan_at(self, t_s: float, min_redirect_s: float = 0.1) -> bool:
+        """Whether :meth:`replan_at` declines at walker time t: in the double support (the VSP moves between
+        the feet) or within ``min_redirect_s`` before a landing no foot can take the disturbance before the
+        next one lifts (the caller may retry)."""
+        p = self.p
+        c, tau = self.cycle_at(t_s)
+        ds_end = p.t_single_s / 2.0 + self.gaits[c].t_double_s
+        return p.t_single_s / 2.0 + p.swing_overlap_s - min_redirect_s <= tau <= ds_end
+
+    def stepping_alone(self, t_s: float, cog_xy_m: np.ndarray, cog_v_xy_m_s: np.ndarray
+                       ) -> tuple[int, float, float] | None:
+        """What taking all of a COG state measured at walker time t by stepping asks (:meth:`replan_at` on a
+        copy, the width limits lifted): (k, nominal width, asked width) of the landing foot redirected onto
+        F[k], the widths its lateral step signed to its own side (negative: the legs cross); None when
+        replan_at declines.  This walker is unchanged."""
+        if self.declines_replan_at(t_s):
+            return None
+        trial = copy.deepcopy(self)
+        trial.p = replace(trial.p, width_min_m=-5.0, width_max_m=5.0)
+        k = trial.replan_at(t_s, cog_xy_m, cog_v_xy_m_s) + 2  # replan_at's cycle c lands on F[c+2]
+        side = self.side(k)
+        return (k, side * float(self.footholds[k][0] - self.footholds[k - 1][0]),
+                side * float(trial.footholds[k][0] - trial.footholds[k - 1][0]))
 
     def _start_through(self, c: int, tau_s: float, cog_xy_m: np.ndarray,
                        cog_v_xy_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -427,20 +450,15 @@ class VspWalker:
 
     def _xi_backward(self) -> list[np.ndarray]:
         """The bounded divergent component xi at the start of every cycle (relative to F[c+1])."""
-        p = self.p
         w = self.cycle_coeffs(0).omega_rad_s
-        t1 = p.t_single_s / 2.0
         # nominal relative xi at the end: sway apex inside the foot, over it along y (the last cycle's gait)
         s_end = 1.0 if (self.n_cycles + 1) % 2 == 0 else -1.0
         xi = np.array([-s_end * self._apex[-1], self._v_mid[-1] / w])
         xis: list[np.ndarray] = [xi] * self.n_cycles
         for c in range(self.n_cycles - 1, -1, -1):
-            td = self.gaits[c].t_double_s
-            tc, t2 = self._coeffs[c].t_cycle_s, t1 + td
-            g_xi = (math.exp(-w * t1) / (w * td) * (1.0 - math.exp(-w * td) * (1.0 + w * td))
-                    + math.exp(-w * t2) - math.exp(-w * tc))
+            e, g_xi = self._xi_step(c)
             delta = self.footholds[c + 2] - self.footholds[c + 1]
-            xi = math.exp(-w * tc) * (xi + delta) + g_xi * delta
+            xi = e * (xi + delta) + g_xi * delta
             xis[c] = xi
         return xis
 
@@ -493,9 +511,9 @@ class VspWalker:
         w = self.cycle_coeffs(k).omega_rad_s
         xi_run = cp.r0_m + cp.v0_m_s / w  # this walk's divergent component at the start of cycle k
         # xi_k of the new plan is linear in F[k+2] (Delta_k grows by the move, Delta_k+1 shrinks by it):
-        # d xi_k = (G_k - E_k G_k+1) move, with xi_c = E_c xi_c+1 + G_c Delta_c
-        (e_k, g_k), (_, g_k1) = new._xi_gain(k), new._xi_gain(k + 1)
-        gain = g_k - e_k * g_k1
+        # d xi_k = (G_k - E_k G_k+1) move, with xi_c = E_c xi_c+1 + G_c Delta_c, G_c = E_c + g_c (_xi_step)
+        (e_k, vsp_k), (e_k1, vsp_k1) = new._xi_step(k), new._xi_step(k + 1)
+        gain = (e_k + vsp_k) - e_k * (e_k1 + vsp_k1)
         move = (xi_run - new._xi_backward()[k]) / gain
         F[k + 2] = F[k + 2] + move
         new = VspWalker.from_footholds(F, self.p, tail_cycles, gaits)
@@ -508,15 +526,16 @@ class VspWalker:
                                  "to continue the running divergent component" + (f"; {what}" if what else ""))
         return new
 
-    def _xi_gain(self, c: int) -> tuple[float, float]:
-        """(E_c, G_c) of xi_c = E_c xi_c+1 + G_c Delta_c (the backward step of _xi_backward)."""
+    def _xi_step(self, c: int) -> tuple[float, float]:
+        """(E_c, g_c) of the backward step xi_c = E_c (xi_c+1 + Delta_c) + g_c Delta_c over cycle c: E_c = e^{-w Tc}
+        and g_c = w int_0^Tc e^{-w s} u(s) ds / Delta_c, the VSP moving through the double support."""
         p = self.p
         w = self.cycle_coeffs(c).omega_rad_s
         td = self.gaits[c].t_double_s
         t1, tc = p.t_single_s / 2.0, self._coeffs[c].t_cycle_s
-        e = math.exp(-w * tc)
-        return e, e + (math.exp(-w * t1) / (w * td) * (1.0 - math.exp(-w * td) * (1.0 + w * td))
-                       + math.exp(-w * (t1 + td)) - e)
+        t2 = t1 + td
+        return math.exp(-w * tc), (math.exp(-w * t1) / (w * td) * (1.0 - math.exp(-w * td) * (1.0 + w * td))
+                                   + math.exp(-w * t2) - math.exp(-w * tc))
 
     # ---------------------------------------------------------------- references
     @property
